@@ -1,0 +1,421 @@
+"""Simulation of a :class:`~cvt_casadi.model.Model` with SUNDIALS through ``casadi.integrator``.
+
+CVODES integrates ODE models, IDAS integrates DAEs (after a Newton solve for algebraic
+variables consistent with the initial state).  The whole run is one integrator call over a
+grid made of the requested output times and every breakpoint of the inputs; inputs are
+piecewise linear (or held) between breakpoints and the solver restarts at each breakpoint, so
+kinks and steps are integrated exactly.  States are scaled by their nominal values, so
+``atol`` is relative to each state's nominal size.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import weakref
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import casadi as cs
+import numpy as np
+
+from .model import Model
+from .results import SimResult, SimulationError
+
+__all__ = ["SimResult", "SimulationError", "TimeSeries", "simulate"]
+
+_INTERPOLATIONS = ("linear", "previous")
+
+
+class TimeSeries:
+    """A scalar input signal given at breakpoints.
+
+    Parameters
+    ----------
+    times : array_like
+        Strictly increasing breakpoints [s].
+    values : array_like
+        Values at the breakpoints (same length as ``times``).
+    interpolation : {"linear", "previous"}
+        ``"linear"``: piecewise linear between breakpoints; ``"previous"``: each value is held
+        until the next breakpoint (zero-order hold, steps at the breakpoints). Before the first
+        breakpoint the first value holds, after the last the last value holds.
+    """
+
+    def __init__(self, times: Any, values: Any, interpolation: str = "linear"):
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        values = np.atleast_1d(np.asarray(values, dtype=float))
+        if times.ndim != 1 or times.shape != values.shape or times.size == 0:
+            raise ValueError(
+                f"TimeSeries: times and values must be 1-D of equal, non-zero length; "
+                f"got shapes {times.shape} and {values.shape}")
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
+            raise ValueError("TimeSeries: times and values must be finite")
+        if np.any(np.diff(times) <= 0):
+            k = int(np.argmax(np.diff(times) <= 0))
+            raise ValueError(
+                f"TimeSeries: times must be strictly increasing; times[{k}] = {times[k]} "
+                f">= times[{k + 1}] = {times[k + 1]}")
+        if interpolation not in _INTERPOLATIONS:
+            raise ValueError(f"TimeSeries: interpolation = {interpolation!r} is not allowed: "
+                             f"must be one of {list(_INTERPOLATIONS)}")
+        self.times, self.values, self.interpolation = times, values, interpolation
+
+    @classmethod
+    def constant(cls, value: float) -> TimeSeries:
+        """A signal that keeps ``value`` for all time."""
+        return cls([0.0], [value])
+
+    def __call__(self, t: Any) -> np.ndarray:
+        """Value at ``t`` (right-continuous at steps)."""
+        t = np.asarray(t, dtype=float)
+        if self.interpolation == "linear":
+            return np.interp(t, self.times, self.values)
+        idx = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 1)
+        return self.values[idx]
+
+    def interval_coefficients(self, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Value at the start and slope on each interval ``[knots[k], knots[k+1]]``."""
+        start = self(knots[:-1])
+        if self.interpolation == "previous":
+            return start, np.zeros_like(start)
+        end = np.interp(knots[1:], self.times, self.values)
+        return start, (end - start) / np.diff(knots)
+
+
+def _as_series(name: str, spec: Any, t: np.ndarray) -> TimeSeries:
+    if isinstance(spec, TimeSeries):
+        return spec
+    if isinstance(spec, tuple) and len(spec) in (2, 3):
+        return TimeSeries(*spec)
+    arr = np.asarray(spec, dtype=float)
+    if arr.ndim == 0:
+        return TimeSeries.constant(float(arr))
+    if arr.shape == t.shape:
+        return TimeSeries(t, arr)
+    raise ValueError(
+        f"input '{name}': expected a number, an array of len(t) = {t.size} values, a "
+        f"(times, values[, interpolation]) tuple or a TimeSeries; got shape {arr.shape}")
+
+
+def _check_time_grid(t: Any) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"t must be a 1-D array of at least 2 time points; got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("t must contain only finite values")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise ValueError(f"t must be strictly increasing; t[{k}] = {t[k]} >= t[{k + 1}] = "
+                         f"{t[k + 1]}")
+    return t
+
+
+def _check_tolerance(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and 0 < value < 1):
+        raise ValueError(f"{name} = {value!r} is out of range: must be 0 < {name} < 1")
+    return value
+
+
+class _Plan:
+    """Everything a run needs, validated: grid, numeric vectors, input coefficients."""
+
+    def __init__(self, model: Model, t: Any, inputs: Mapping[str, Any] | None,
+                 x0: Mapping[str, float] | Sequence[float] | None,
+                 z0: Mapping[str, float] | None, params: Mapping[str, float] | None):
+        self.t = _check_time_grid(t)
+        self.x0 = (model.vector("state", x0) if x0 is None or isinstance(x0, Mapping)
+                   else self._array_x0(model, x0))
+        self.z_guess = model.vector("algebraic", z0)
+        self.p = model.vector("parameter", params)
+        unknown = sorted(set(inputs or {}) - set(model.names("input")))
+        if unknown:
+            raise KeyError(f"model '{model.name}' has no input(s) {unknown}; inputs: "
+                           f"{model.names('input')}")
+        self.series = {}
+        for sig in model.inputs:
+            spec = (inputs or {}).get(sig.name, sig.value)
+            series = _as_series(sig.name, spec, self.t)
+            for v in (series.values.min(), series.values.max()):
+                sig.check(v)
+            self.series[sig.name] = series
+        inner = [s.times[(s.times > self.t[0]) & (s.times < self.t[-1])]
+                 for s in self.series.values()]
+        self.knots = np.unique(np.concatenate([self.t, *inner]))
+        self.output_index = np.searchsorted(self.knots, self.t)
+        steps = np.unique(np.concatenate(
+            [[]] + [s.times for s in self.series.values() if s.interpolation == "previous"]))
+        cuts = np.searchsorted(self.knots, steps[(steps > self.t[0]) & (steps < self.t[-1])])
+        bounds = [0, *cuts.tolist(), self.knots.size - 1]
+        self.segments = list(zip(bounds[:-1], bounds[1:]))
+        nu, nk = model.nu, self.knots.size
+        # Integrator control per grid interval: [value at interval start, slope, start time];
+        # column k drives the interval that ends at knots[k] (column 0 is unused).
+        self.controls = np.zeros((2 * nu + 1, nk))
+        for j, series in enumerate(self.series.values()):
+            start, slope = series.interval_coefficients(self.knots)
+            self.controls[j, 1:], self.controls[nu + j, 1:] = start, slope
+        self.controls[2 * nu, 1:] = self.knots[:-1]
+        self.input_values = np.array([s(self.knots) for s in self.series.values()]).reshape(
+            nu, nk)
+
+    @staticmethod
+    def _array_x0(model: Model, x0: Sequence[float]) -> np.ndarray:
+        arr = np.asarray(x0, dtype=float).ravel()
+        if arr.size != model.nx or not np.all(np.isfinite(arr)):
+            raise ValueError(f"x0 must have {model.nx} finite values (states "
+                             f"{model.names('state')}); got {arr.size}")
+        return arr
+
+
+def _scaled_dae(model: Model, time_scale: Any = None) -> dict:
+    """DAE dict for ``casadi.integrator`` in scaled states with linear-in-time inputs.
+
+    With ``time_scale`` (a symbol) the DAE is written on normalised time ``tau in [0, 1]`` of
+    one interval of length ``time_scale`` starting at the control's start time.
+    """
+    sym = cs.SX if model.symbol_type == "SX" else cs.MX
+    xs, zs = sym.sym("xs", model.nx), sym.sym("zs", model.nz)
+    ctrl = sym.sym("ctrl", 2 * model.nu + 1)
+    t = sym.sym("t")
+    x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
+    nu = model.nu
+    start, slope, t_start = ctrl[:nu], ctrl[nu:2 * nu], ctrl[2 * nu]
+    if time_scale is None:
+        u = start + slope * (t - t_start)
+    else:
+        u = start + slope * (time_scale * t)
+    p = sym.sym("p", model.np)
+    ode, alg = model.dae_function(xs * x_nom, zs * z_nom, u, p)
+    ode = ode / x_nom
+    if time_scale is not None:
+        ode = time_scale * ode
+        p_all = cs.vertcat(p, ctrl, time_scale)
+        return {"x": xs, "z": zs, "p": p_all, "t": t, "ode": ode, "alg": alg}
+    return {"x": xs, "z": zs, "p": p, "u": ctrl, "t": t, "ode": ode, "alg": alg}
+
+
+_ROOTFINDERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def consistent_algebraics(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray,
+                          guess: np.ndarray) -> np.ndarray:
+    """Solve ``alg(x, z, u, p) = 0`` for ``z`` by Newton's method from ``guess``.
+
+    Raises
+    ------
+    SimulationError
+        If no consistent value is found; names the largest residual.
+    """
+    if model.nz == 0:
+        return np.zeros(0)
+    solver = _ROOTFINDERS.get(model)
+    if solver is None:
+        sym = cs.SX if model.symbol_type == "SX" else cs.MX
+        z = sym.sym("z", model.nz)
+        q = sym.sym("q", model.nx + model.nu + model.np)
+        x_, u_, p_ = q[:model.nx], q[model.nx:model.nx + model.nu], q[model.nx + model.nu:]
+        _, alg = model.dae_function(x_, z, u_, p_)
+        solver = cs.rootfinder(f"{model.name}_z0", "newton", {"x": z, "p": q, "g": alg},
+                               {"error_on_fail": False, "abstol": 1e-12, "max_iter": 100})
+        _ROOTFINDERS[model] = solver
+    z0 = np.array(solver(guess, np.concatenate([x, u, p]))).ravel()
+    _, res = model.dae_function(x, z0, u, p)
+    res = np.array(res).ravel()
+    scale = np.maximum(1.0, np.abs(z0) / model.nominal_vector("algebraic"))
+    if not np.all(np.isfinite(res)) or np.max(np.abs(res) / scale) > 1e-8:
+        k = int(np.nanargmax(np.abs(res)))
+        name = model.names("algebraic")[k]
+        raise SimulationError(
+            f"model '{model.name}': no consistent initial value of the algebraic variables; "
+            f"residual of '{name}' is {res[k]:.3g} after Newton from the guess",
+            time=float("nan"), state=dict(zip(model.names("state"), x)),
+            solver_message="newton rootfinder did not converge", partial=None)
+    return z0
+
+
+def _integrator_options(solver: str, rtol: float, atol: float, max_num_steps: int,
+                        options: Mapping[str, Any] | None) -> dict:
+    opts = {"reltol": rtol, "abstol": atol, "max_num_steps": int(max_num_steps),
+            "disable_internal_warnings": True, "show_eval_warnings": False}
+    if solver == "idas":
+        opts["calc_ic"] = True
+    opts.update(options or {})
+    return opts
+
+
+def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
+             x0: Mapping[str, float] | Sequence[float] | None = None,
+             z0: Mapping[str, float] | None = None,
+             params: Mapping[str, float] | None = None, *, rtol: float = 1e-8,
+             atol: float = 1e-8, solver: str | None = None, max_num_steps: int = 100_000,
+             options: Mapping[str, Any] | None = None) -> SimResult:
+    """Simulate ``model`` and return every named signal on the time grid ``t``.
+
+    Parameters
+    ----------
+    model : Model
+        The model to integrate.
+    t : array_like
+        Strictly increasing output times [s]; ``t[0]`` is the start time.
+    inputs : mapping, optional
+        Per input name: a number (constant), an array of ``len(t)`` values (piecewise linear
+        on ``t``), a ``(times, values[, interpolation])`` tuple or a :class:`TimeSeries`.
+        Inputs not given keep their default value.  Values are checked against the input's
+        bounds before the solver runs.
+    x0 : mapping or sequence, optional
+        Initial states by name (others keep their start value), or a full vector.
+    z0 : mapping, optional
+        Guesses for the algebraic variables (made consistent by a Newton solve).
+    params : mapping, optional
+        Parameter values by name (checked against their bounds).
+    rtol, atol : float
+        Relative and absolute tolerance; ``atol`` applies to states scaled by their nominals.
+    solver : {"cvodes", "idas"}, optional
+        Default: CVODES for ODE models, IDAS for DAEs.
+    max_num_steps : int
+        Maximum internal steps between two grid points.
+    options : mapping, optional
+        Extra ``casadi.integrator`` options.
+
+    Returns
+    -------
+    SimResult
+
+    Raises
+    ------
+    ValueError, KeyError
+        Bad input (before any solver runs).
+    SimulationError
+        The integrator failed or produced non-finite values; carries the partial result.
+
+    Notes
+    -----
+    One integrator call covers each stretch of the run in which all inputs are continuous;
+    the solver is restarted (and algebraic variables made consistent) only at the steps of
+    held (``"previous"``) inputs.  A single multi-point CVODES call across a step in its
+    piecewise-constant controls fails the error test at tight tolerances, so steps are
+    never integrated across.
+    """
+    rtol, atol = _check_tolerance("rtol", rtol), _check_tolerance("atol", atol)
+    solver = solver or ("idas" if model.is_dae else "cvodes")
+    if solver not in ("cvodes", "idas"):
+        raise ValueError(f"solver = {solver!r} is not allowed: must be 'cvodes' or 'idas'")
+    if solver == "cvodes" and model.is_dae:
+        raise ValueError(f"model '{model.name}' has algebraic variables: use solver='idas'")
+    plan = _Plan(model, t, inputs, x0, z0, params)
+    opts = _integrator_options(solver, rtol, atol, max_num_steps, options)
+    x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
+    dae = _scaled_dae(model)
+    nk = plan.knots.size
+    X, Z = np.zeros((model.nx, nk)), np.zeros((model.nz, nk))
+    X[:, 0] = plan.x0
+    stats: dict[str, float] = {}
+    for i0, i1 in plan.segments:
+        Z[:, i0] = consistent_algebraics(model, X[:, i0], plan.input_values[:, i0], plan.p,
+                                         Z[:, i0] if i0 else plan.z_guess)
+        grid = plan.knots[i0:i1 + 1]
+        integ = cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, opts)
+        try:
+            sol = integ(x0=X[:, i0] / x_nom, z0=Z[:, i0] / z_nom, p=plan.p,
+                        u=plan.controls[:, i0:i1 + 1])
+        except RuntimeError as err:
+            raise _failure(model, plan, solver, opts, str(err), X, Z, i0) from None
+        n_seg = i1 - i0 + 1
+        X[:, i0 + 1:i1 + 1] = _unscale(sol["xf"], x_nom, n_seg)[:, 1:]
+        Z[:, i0 + 1:i1 + 1] = _unscale(sol["zf"], z_nom, n_seg)[:, 1:]
+        for key, value in integ.stats().items():
+            if key in ("nsteps", "nfevals", "netfails", "nncfails", "nlinsetups", "njevals"):
+                stats[key] = stats.get(key, 0) + value
+    stats["restarts"] = len(plan.segments) - 1
+    result = _assemble(model, plan, X, Z, nk, stats)
+    _raise_if_not_finite(model, plan, result, solver)
+    return result
+
+
+def _unscale(values: Any, nominal: np.ndarray, n: int) -> np.ndarray:
+    """Integrator output (scaled, ``len(nominal) x n``) back to physical units."""
+    return np.array(values).reshape(nominal.size, n) * nominal[:, None]
+
+
+def _assemble(model: Model, plan: _Plan, X: np.ndarray, Z: np.ndarray, n: int,
+              stats: dict) -> SimResult:
+    """Evaluate outputs on the first ``n`` grid points and collect all named signals."""
+    U = plan.input_values[:, :n]
+    P = np.repeat(plan.p[:, None], n, axis=1)
+    Y = np.array(model.output_function.map(n)(X[:, :n], Z[:, :n], U, P)).reshape(model.ny, n)
+    signals, units, kinds = {}, {}, {}
+    blocks = (("state", X), ("algebraic", Z), ("input", U), ("parameter", P), ("output", Y))
+    for kind, block in blocks:
+        for k, name in enumerate(model.names(kind)):
+            signals[name] = block[k, :n]
+            units[name] = model.signals[name].unit
+            kinds[name] = kind
+    idx = plan.output_index[plan.output_index < n]
+    return SimResult(plan.knots[idx], {k: v[idx] for k, v in signals.items()}, units, kinds,
+                     model.name, stats)
+
+
+def _raise_if_not_finite(model: Model, plan: _Plan, result: SimResult, solver: str) -> None:
+    bad = [n for n in result.names if not np.all(np.isfinite(result[n]))]
+    if not bad:
+        return
+    first = min(int(np.argmax(~np.isfinite(result[n]))) for n in bad)
+    t_bad = float(result.t[first])
+    partial = result.until(result.t[first - 1]) if first > 0 else None
+    raise SimulationError(
+        f"simulation of '{model.name}' ({solver}) produced non-finite values of {bad} at "
+        f"t = {t_bad:g} s; the partial result up to the previous output time is attached",
+        time=float(result.t[max(first - 1, 0)]),
+        state={n: float(result[n][max(first - 1, 0)]) for n in model.names("state")},
+        solver_message="non-finite values", partial=partial)
+
+
+def _failure(model: Model, plan: _Plan, solver: str, opts: dict, message: str,
+             X: np.ndarray, Z: np.ndarray, i_start: int) -> SimulationError:
+    """Re-run interval by interval from grid index ``i_start`` to find where the solver fails.
+
+    Only runs after an integrator call has failed.  ``X`` and ``Z`` hold the solution up to
+    ``i_start``.  Inside the failing interval the furthest reachable time is located by
+    bisection (to 1e-6 of the interval).
+    """
+    sym = cs.SX if model.symbol_type == "SX" else cs.MX
+    h = sym.sym("h")
+    step = cs.integrator(f"{model.name}_step", solver, _scaled_dae(model, h), 0.0, 1.0, opts)
+    x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
+    nk = plan.knots.size
+
+    def advance(k: int, dt: float):
+        p_all = np.concatenate([plan.p, plan.controls[:, k + 1], [dt]])
+        sol = step(x0=X[:, k] / x_nom, z0=Z[:, k] / z_nom, p=p_all)
+        return np.array(sol["xf"]).ravel() * x_nom, np.array(sol["zf"]).ravel() * z_nom
+
+    k_fail, reached, state_fail = nk - 1, plan.knots[-1], X[:, -1]
+    for k in range(i_start, nk - 1):
+        h_k = plan.knots[k + 1] - plan.knots[k]
+        try:
+            X[:, k + 1], Z[:, k + 1] = advance(k, h_k)
+        except RuntimeError:
+            k_fail, lo, hi = k, 0.0, h_k
+            state_fail = X[:, k].copy()
+            while hi - lo > 1e-6 * h_k:
+                mid = 0.5 * (lo + hi)
+                try:
+                    state_fail = advance(k, mid)[0]
+                    lo = mid
+                except RuntimeError:
+                    hi = mid
+            reached = plan.knots[k] + lo
+            break
+    partial = _assemble(model, plan, X, Z, k_fail + 1, {})
+    reason = re.findall(r'returned "([A-Z_]+)"', message)
+    why = reason[-1] if reason else message.strip().splitlines()[-1]
+    state = dict(zip(model.names("state"), map(float, state_fail)))
+    state_txt = ", ".join(f"{n} = {v:.6g}" for n, v in state.items())
+    return SimulationError(
+        f"simulation of '{model.name}' ({solver}) failed: {why}. The solution was reached up "
+        f"to t = {reached:.9g} s (grid interval [{plan.knots[k_fail]:g}, "
+        f"{plan.knots[min(k_fail + 1, nk - 1)]:g}] s). State there: {state_txt}. The partial "
+        "result up to the last grid point reached is in .partial",
+        time=float(reached), state=state, solver_message=message, partial=partial)
