@@ -447,7 +447,10 @@ class Model:
 
     @cached_property
     def jacobian_function(self) -> cs.Function:
-        """Exact Jacobians ``(x, z, u, p) -> (ode_x, ode_z, ode_u, alg_x, alg_z, alg_u, y_x, y_z, y_u)``."""
+        """Exact Jacobians ``(x, z, u, p) -> (ode_x, ode_z, ode_u, alg_x, ..., y_u)``.
+
+        Outputs are named ``<f>_<v>`` for ``f`` in ``ode, alg, y`` and ``v`` in ``x, z, u``.
+        """
         outs, names = [], []
         for fname, f in (("ode", self.ode), ("alg", self.alg), ("y", self.y)):
             for vname, v in (("x", self.x), ("z", self.z), ("u", self.u)):
@@ -468,9 +471,10 @@ class Model:
                 self.vector("input", u), self.vector("parameter", p)]
         ode, alg = (np.array(v).ravel() for v in self.dae_function(*args))
         y = np.array(self.output_function(*args)).ravel()
-        out = {f"d{n}/dt": float(v) for n, v in zip(self.names("state"), ode)}
-        out.update({f"res_{n}": float(v) for n, v in zip(self.names("algebraic"), alg)})
-        out.update({n: float(v) for n, v in zip(self.names("output"), y)})
+        out = {f"d{n}/dt": float(v) for n, v in zip(self.names("state"), ode, strict=True)}
+        out.update({f"res_{n}": float(v)
+                    for n, v in zip(self.names("algebraic"), alg, strict=True)})
+        out.update({n: float(v) for n, v in zip(self.names("output"), y, strict=True)})
         return out
 
     def __repr__(self) -> str:
@@ -489,8 +493,9 @@ def compose(name: str, models: Sequence[Model], connections: Mapping[str, str],
     models : sequence of Model
         Models to join; all must use the same symbol type and have disjoint signal names.
     connections : mapping of str to str
-        ``{input_name: output_name}``: each input is replaced by the output's expression.
-        The output may be of any model (also the same one, if no loop arises).
+        ``{input_name: source_name}``: each input is replaced by the source's expression.
+        A source is an output, a state or an algebraic variable of any model (also the same
+        one, if no loop arises).
     keep_connected_inputs : bool
         Keep each connected input's value visible as an output of the same name.
 
@@ -522,16 +527,19 @@ def compose(name: str, models: Sequence[Model], connections: Mapping[str, str],
     all_signals = {n: s for m in models for n, s in m.signals.items()}
     symbols = {n: m._symbols[n] for m in models for n in m._symbols}
     out_exprs = {n: m._output_exprs[n] for m in models for n in m._output_exprs}
+    sources = dict(out_exprs)
+    sources.update({n: symbols[n] for n, s in all_signals.items()
+                    if s.kind in ("state", "algebraic")})
     for inp, out in connections.items():
         if inp not in all_signals or all_signals[inp].kind != "input":
             raise ModelError(f"compose '{name}': '{inp}' is not an input of any model; inputs: "
                              f"{sorted(n for n, s in all_signals.items() if s.kind == 'input')}")
-        if out not in all_signals or all_signals[out].kind != "output":
-            raise ModelError(f"compose '{name}': '{out}' is not an output of any model; "
-                             f"outputs: {sorted(out_exprs)}")
+        if out not in sources:
+            raise ModelError(f"compose '{name}': '{out}' is not an output, state or algebraic "
+                             f"variable of any model; valid sources: {sorted(sources)}")
     conn_in = list(connections)
     sym_in = cs.vertcat(*[symbols[i] for i in conn_in])
-    repl = cs.vertcat(*[out_exprs[connections[i]] for i in conn_in])
+    repl = cs.vertcat(*[sources[connections[i]] for i in conn_in])
     # Resolve chains (an output that depends on another connected input) by repeated
     # substitution; more rounds than connections means a loop.
     for _ in range(len(conn_in) + 1):

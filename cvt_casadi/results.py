@@ -136,7 +136,7 @@ class SimResult:
             axes = axes[:, 0]
         else:
             fig = axes[0].figure
-        for ax, panel in zip(axes, panels):
+        for ax, panel in zip(axes, panels, strict=True):
             for n in panel:
                 ax.plot(self.t, self[n], label=n)
             units = sorted({self.units.get(n, "") for n in panel})

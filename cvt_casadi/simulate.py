@@ -10,6 +10,7 @@ kinks and steps are integrated exactly.  States are scaled by their nominal valu
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import weakref
@@ -148,15 +149,17 @@ class _Plan:
             [[]] + [s.times for s in self.series.values() if s.interpolation == "previous"]))
         cuts = np.searchsorted(self.knots, steps[(steps > self.t[0]) & (steps < self.t[-1])])
         bounds = [0, *cuts.tolist(), self.knots.size - 1]
-        self.segments = list(zip(bounds[:-1], bounds[1:]))
+        self.segments = list(itertools.pairwise(bounds))
         nu, nk = model.nu, self.knots.size
-        # Integrator control per grid interval: [value at interval start, slope, start time];
-        # column k drives the interval that ends at knots[k] (column 0 is unused).
-        self.controls = np.zeros((2 * nu + 1, nk))
+        # Integrator control per grid interval: u(t) = offset + slope * t (absolute time, so a
+        # constant or linear stretch of an input keeps the same control over many intervals);
+        # column k drives the interval that ends at knots[k] (column 0 repeats column 1).
+        self.controls = np.zeros((2 * nu, nk))
         for j, series in enumerate(self.series.values()):
             start, slope = series.interval_coefficients(self.knots)
-            self.controls[j, 1:], self.controls[nu + j, 1:] = start, slope
-        self.controls[2 * nu, 1:] = self.knots[:-1]
+            self.controls[j, 1:] = start - slope * self.knots[:-1]
+            self.controls[nu + j, 1:] = slope
+        self.controls[:, 0] = self.controls[:, 1]
         self.input_values = np.array([s(self.knots) for s in self.series.values()]).reshape(
             nu, nk)
 
@@ -177,22 +180,21 @@ def _scaled_dae(model: Model, time_scale: Any = None) -> dict:
     """
     sym = cs.SX if model.symbol_type == "SX" else cs.MX
     xs, zs = sym.sym("xs", model.nx), sym.sym("zs", model.nz)
-    ctrl = sym.sym("ctrl", 2 * model.nu + 1)
+    ctrl = sym.sym("ctrl", 2 * model.nu)
     t = sym.sym("t")
     x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
-    nu = model.nu
-    start, slope, t_start = ctrl[:nu], ctrl[nu:2 * nu], ctrl[2 * nu]
-    if time_scale is None:
-        u = start + slope * (t - t_start)
-    else:
-        u = start + slope * (time_scale * t)
+    offset, slope = ctrl[:model.nu], ctrl[model.nu:]
     p = sym.sym("p", model.np)
+    if time_scale is None:
+        u = offset + slope * t
+    else:
+        t_start = sym.sym("t_start")
+        u = offset + slope * (t_start + time_scale * t)
     ode, alg = model.dae_function(xs * x_nom, zs * z_nom, u, p)
     ode = ode / x_nom
     if time_scale is not None:
-        ode = time_scale * ode
-        p_all = cs.vertcat(p, ctrl, time_scale)
-        return {"x": xs, "z": zs, "p": p_all, "t": t, "ode": ode, "alg": alg}
+        p_all = cs.vertcat(p, ctrl, t_start, time_scale)
+        return {"x": xs, "z": zs, "p": p_all, "t": t, "ode": time_scale * ode, "alg": alg}
     return {"x": xs, "z": zs, "p": p, "u": ctrl, "t": t, "ode": ode, "alg": alg}
 
 
@@ -225,12 +227,13 @@ def consistent_algebraics(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndar
     res = np.array(res).ravel()
     scale = np.maximum(1.0, np.abs(z0) / model.nominal_vector("algebraic"))
     if not np.all(np.isfinite(res)) or np.max(np.abs(res) / scale) > 1e-8:
-        k = int(np.nanargmax(np.abs(res)))
+        bad = np.where(np.isfinite(res), np.abs(res), np.inf)
+        k = int(np.argmax(bad))
         name = model.names("algebraic")[k]
         raise SimulationError(
             f"model '{model.name}': no consistent initial value of the algebraic variables; "
             f"residual of '{name}' is {res[k]:.3g} after Newton from the guess",
-            time=float("nan"), state=dict(zip(model.names("state"), x)),
+            time=float("nan"), state=dict(zip(model.names("state"), x, strict=True)),
             solver_message="newton rootfinder did not converge", partial=None)
     return z0
 
@@ -318,8 +321,11 @@ def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
         grid = plan.knots[i0:i1 + 1]
         integ = cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, opts)
         try:
-            sol = integ(x0=X[:, i0] / x_nom, z0=Z[:, i0] / z_nom, p=plan.p,
-                        u=plan.controls[:, i0:i1 + 1])
+            # column 0 belongs to the start time (used by IDAS' consistent initialisation):
+            # give it the control of the segment's first interval
+            controls = plan.controls[:, i0:i1 + 1].copy()
+            controls[:, 0] = controls[:, 1]
+            sol = integ(x0=X[:, i0] / x_nom, z0=Z[:, i0] / z_nom, p=plan.p, u=controls)
         except RuntimeError as err:
             raise _failure(model, plan, solver, opts, str(err), X, Z, i0) from None
         n_seg = i1 - i0 + 1
@@ -387,7 +393,7 @@ def _failure(model: Model, plan: _Plan, solver: str, opts: dict, message: str,
     nk = plan.knots.size
 
     def advance(k: int, dt: float):
-        p_all = np.concatenate([plan.p, plan.controls[:, k + 1], [dt]])
+        p_all = np.concatenate([plan.p, plan.controls[:, k + 1], [plan.knots[k], dt]])
         sol = step(x0=X[:, k] / x_nom, z0=Z[:, k] / z_nom, p=p_all)
         return np.array(sol["xf"]).ravel() * x_nom, np.array(sol["zf"]).ravel() * z_nom
 
@@ -411,7 +417,7 @@ def _failure(model: Model, plan: _Plan, solver: str, opts: dict, message: str,
     partial = _assemble(model, plan, X, Z, k_fail + 1, {})
     reason = re.findall(r'returned "([A-Z_]+)"', message)
     why = reason[-1] if reason else message.strip().splitlines()[-1]
-    state = dict(zip(model.names("state"), map(float, state_fail)))
+    state = dict(zip(model.names("state"), map(float, state_fail), strict=True))
     state_txt = ", ".join(f"{n} = {v:.6g}" for n, v in state.items())
     return SimulationError(
         f"simulation of '{model.name}' ({solver}) failed: {why}. The solution was reached up "

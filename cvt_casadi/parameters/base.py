@@ -25,6 +25,7 @@ def quantity(
     high_inclusive: bool = True,
     description: str = "",
     default: Any = dataclasses.MISSING,
+    allow_inf: bool = False,
 ) -> Any:
     """Declare a numeric parameter field with unit and allowed range.
 
@@ -40,6 +41,8 @@ def quantity(
         One-line meaning of the field.
     default : float, optional
         Only for numerical settings; physical values must be given explicitly.
+    allow_inf : bool
+        Accept ``+inf`` (meaning "no limit"), e.g. for an optional maximum radius.
     """
     meta = {
         "unit": unit,
@@ -48,6 +51,7 @@ def quantity(
         "low_inclusive": low_inclusive,
         "high_inclusive": high_inclusive,
         "description": description,
+        "allow_inf": allow_inf,
     }
     if default is dataclasses.MISSING:
         return dataclasses.field(metadata=meta)
@@ -89,6 +93,8 @@ def check_value(owner: str, name: str, value: Any, meta: dict) -> None:
         raise ValueError(f"{owner}.{name} = {value!r} must be a real number [{unit}]")
     value = float(value)
     lo, hi = meta["low"], meta["high"]
+    if value == math.inf and meta.get("allow_inf"):
+        return
     ok = math.isfinite(value)
     if ok and lo > -_INF:
         ok = value >= lo if meta["low_inclusive"] else value > lo

@@ -1,0 +1,1 @@
+"""Controllers for cvt-casadi models (they use built Models, never re-typed physics)."""

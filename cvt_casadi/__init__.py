@@ -1,0 +1,19 @@
+"""cvt-casadi: physics-based, differentiable CVT powertrain models on CasADi."""
+
+from .model import Model, ModelBuilder, ModelError, Signal, compose
+from .results import SimResult, SimulationError
+from .simulate import TimeSeries, simulate
+
+__version__ = "0.1.0.dev0"
+
+__all__ = [
+    "Model",
+    "ModelBuilder",
+    "ModelError",
+    "Signal",
+    "SimResult",
+    "SimulationError",
+    "TimeSeries",
+    "compose",
+    "simulate",
+]

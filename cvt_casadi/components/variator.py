@@ -1,0 +1,238 @@
+"""Control-oriented push-belt variator (DESIGN.md section 4; seeds 001, 003, 004).
+
+States: geometric ratio ``i = R_s / R_p``, primary speed ``w_p``, secondary speed ``w_s``.
+Inputs: clamping forces ``F_p``, ``F_s`` [N], input torque on the primary shaft ``T_in`` and
+load torque on the secondary shaft ``T_out`` [N m].
+
+* Slip ``nu = 1 - i w_s / w_p`` (seed 001 eq. 34 in this project's ratio convention).
+* Traction curve ``lambda(nu) = T_p cos(beta) / (2 F_s R_p)`` (seed 001 eq. 33, Fig. 12 after
+  Bonsen et al.): smooth, odd, linear in micro-slip, peak at a ratio-dependent slip, a
+  plateau in macro-slip, written as a magic formula ``D sin(C atan(B nu))``.
+* Torque capacity ``T_p,max = 2 mu F_s R_p / cos(beta)``; torque ratio ``tau = T_p / T_p,max``.
+* Shaft dynamics ``J_p dw_p/dt = T_in - T_p``, ``J_s dw_s/dt = i T_p - T_out`` (seed 001 eqs.
+  36-40, seed 004 eq. 5 without the lumped efficiency: the belt loss is the slip power
+  ``P_slip = T_p (w_p - i w_s) = T_p w_p nu``).
+* Shift dynamics: Ide-type ``di/dt = -k w_p (F_p - kappa F_s)`` or the CMM creep-mode law
+  ``di/dt = -k_c w_p ln(F_p / (kappa F_s))`` (seed 003 ch. 2: in creep mode the force ratio
+  is set by the shift rate and the belt speed), with the thrust ratio
+  ``kappa(i, tau) = i^(c tau)`` (a documented fit, see :func:`thrust_ratio`).
+* Smooth end stops hold the ratio inside the admissible range from the geometry.
+
+Smoothing widths (all in :class:`~cvt_casadi.parameters.VariatorParams`):
+``slip_speed_width`` regularises ``|w_p|`` (slip and shift rate are regular at standstill),
+``ratio_stop_width`` is the ratio distance over which the end stops act,
+``shift_direction_width`` blends the up/down end-stop factors, ``force_floor`` keeps the
+logarithm of the creep law finite at zero force.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .. import geometry
+from .._math import backend, smooth_abs, smooth_step
+from ..model import Model, ModelBuilder
+from ..parameters import VariatorParams
+
+FORCE_NOMINAL = 1.0e4  # N, scale of clamping forces
+SPEED_NOMINAL = 300.0  # rad/s, scale of shaft speeds
+TORQUE_NOMINAL = 100.0  # N m, scale of torques
+MAX_CLAMPING_FORCE = 2.0e5  # N, input bound (far above any push-belt rating)
+
+
+def _quadratic_in_log_ratio(ratio: Any, anchors: tuple, values: tuple) -> Any:
+    """Lagrange interpolation through three ``(ln(anchor), value)`` points."""
+    m = backend(ratio)
+    s = m.log(ratio)
+    s0, s1, s2 = (math.log(a) for a in anchors)
+    v0, v1, v2 = values
+    return (v0 * (s - s1) * (s - s2) / ((s0 - s1) * (s0 - s2))
+            + v1 * (s - s0) * (s - s2) / ((s1 - s0) * (s1 - s2))
+            + v2 * (s - s0) * (s - s1) / ((s2 - s0) * (s2 - s1)))
+
+
+def traction_peak(ratio: Any, params: VariatorParams) -> tuple[Any, Any]:
+    """Peak traction coefficient and the slip at the peak at ``ratio``.
+
+    Quadratic interpolation in ``ln(ratio)`` through the three anchors of
+    ``params.traction_anchor_ratios`` (seed 001 Fig. 12: low, medium, overdrive).
+    """
+    peak = _quadratic_in_log_ratio(ratio, params.traction_anchor_ratios, params.traction_peaks)
+    slip = _quadratic_in_log_ratio(ratio, params.traction_anchor_ratios,
+                                   params.traction_peak_slips)
+    return peak, slip
+
+
+def traction_coefficient(slip: Any, ratio: Any, params: VariatorParams) -> Any:
+    """Traction coefficient ``lambda(nu) = T_p cos(beta) / (2 F_s R_p)`` [-].
+
+    Magic formula ``D sin(C atan(B nu))`` with ``D`` the peak, ``C = traction_shape`` and
+    ``B = tan(pi / (2 C)) / nu_peak`` so the maximum ``D`` lies at ``nu_peak``.  Odd in
+    ``nu``; tends to ``D sin(C pi / 2)`` in macro-slip.
+    """
+    m = backend(slip, ratio)
+    peak, peak_slip = traction_peak(ratio, params)
+    shape = params.traction_shape
+    stiffness = math.tan(math.pi / (2.0 * shape)) / peak_slip
+    return peak * m.sin(shape * m.atan(stiffness * slip))
+
+
+def torque_capacity(secondary_force: Any, primary_radius: Any, params: VariatorParams) -> Any:
+    """Primary torque capacity ``T_p,max = 2 mu F_s R_p / cos(beta)`` [N m]."""
+    m = backend(secondary_force, primary_radius)
+    return 2.0 * params.friction_coefficient * secondary_force * primary_radius / m.cos(
+        params.sheave_half_angle)
+
+
+def clamping_force_for_torque(torque: Any, primary_radius: Any, safety_factor: float,
+                              params: VariatorParams, torque_width: float = 0.5) -> Any:
+    """Secondary clamping force of the conventional strategy [N].
+
+    ``F_s = S_f |T_p| cos(beta) / (2 mu R_p)`` (DESIGN.md section 4; seed 004 section 3.5.2:
+    clamping from engine torque and ratio).  ``|T_p|`` is smoothed with ``torque_width``
+    [N m] so the law is differentiable.
+    """
+    m = backend(torque, primary_radius)
+    return (safety_factor * smooth_abs(torque, torque_width) * m.cos(params.sheave_half_angle)
+            / (2.0 * params.friction_coefficient * primary_radius))
+
+
+def thrust_ratio(ratio: Any, torque_ratio: Any, params: VariatorParams) -> Any:
+    """Equilibrium thrust ratio ``kappa = F_p / F_s`` at steady ratio [-].
+
+    Fit ``kappa = i^(c tau) = exp(c tau ln i)`` with ``c = thrust_ratio_coefficient``:
+    ``kappa = 1`` without load and at ``i = 1``; with load it rises in low (``i > 1``) and
+    falls in overdrive, as the CMM model predicts (seed 003 ch. 2); reversing the torque
+    inverts it, ``kappa(i, -tau) = 1 / kappa(i, tau)`` (driver and driven swap roles).
+    """
+    m = backend(ratio, torque_ratio)
+    return m.exp(params.thrust_ratio_coefficient * torque_ratio * m.log(ratio))
+
+
+def slip(primary_speed: Any, secondary_speed: Any, ratio: Any, params: VariatorParams) -> Any:
+    """Variator slip ``nu = (w_p - i w_s) / |w_p|`` [-], with ``|w_p|`` smoothed."""
+    return (primary_speed - ratio * secondary_speed) / smooth_abs(primary_speed,
+                                                                  params.slip_speed_width)
+
+
+def _end_stops(ratio: Any, rate: Any, params: VariatorParams) -> Any:
+    """Scale a free shift rate so the ratio stays in ``params.ratio_limits``.
+
+    Downshifts (``rate > 0``) fade out at ``i_max`` and upshifts at ``i_min`` over
+    ``ratio_stop_width``; beyond a stop the factor changes sign and drives the ratio back.
+    """
+    m = backend(ratio, rate)
+    i_min, i_max = params.ratio_limits
+    width = params.ratio_stop_width
+    toward_high = m.tanh((i_max - ratio) / width)
+    toward_low = m.tanh((ratio - i_min) / width)
+    up = smooth_step(rate, params.shift_direction_width)
+    return rate * (up * toward_high + (1.0 - up) * toward_low)
+
+
+def shift_rate(ratio: Any, primary_speed: Any, primary_force: Any, secondary_force: Any,
+               torque_ratio: Any, params: VariatorParams) -> Any:
+    """Rate of change of the geometric ratio ``di/dt`` [1/s], end stops included.
+
+    ``"ide"``: ``-k |w_p| (F_p - kappa F_s)``; ``"cmm_creep"``:
+    ``-k_c |w_p| ln((F_p + F_0) / (kappa F_s + F_0))``.  More primary force than the
+    equilibrium value ``kappa F_s`` upshifts (the ratio falls).
+    """
+    m = backend(ratio, primary_speed, primary_force, secondary_force)
+    speed = smooth_abs(primary_speed, params.slip_speed_width)
+    equilibrium = thrust_ratio(ratio, torque_ratio, params) * secondary_force
+    if params.shift_law == "ide":
+        free = -params.shift_gain * speed * (primary_force - equilibrium)
+    else:
+        floor = params.force_floor
+        free = -params.creep_shift_gain * speed * m.log((primary_force + floor)
+                                                        / (equilibrium + floor))
+    return _end_stops(ratio, free, params)
+
+
+def variator_model(params: VariatorParams, *, symbolic: tuple[str, ...] = (),
+                   name: str = "variator", symbol_type: str = "SX",
+                   initial_ratio: float = 1.0, initial_speed: float = 200.0) -> Model:
+    """Build the control-oriented variator as a :class:`~cvt_casadi.model.Model`.
+
+    Parameters
+    ----------
+    params : VariatorParams
+        Numeric parameters.
+    symbolic : tuple of str
+        Parameter fields that become model parameters (e.g. ``("friction_coefficient",)``),
+        so simulations and optimisers can vary them without rebuilding.  The ratio limits
+        always use the numeric geometry.
+    name : str
+        Model name.
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+    initial_ratio : float
+        Start value of the ratio state [-].
+    initial_speed : float
+        Start value of both shaft speeds [rad/s] (primary; the secondary starts at
+        ``w_p / i``, i.e. without slip).
+
+    Returns
+    -------
+    Model
+        States ``ratio``, ``primary_speed``, ``secondary_speed``; inputs ``primary_force``,
+        ``secondary_force``, ``input_torque``, ``load_torque``; outputs listed in the code.
+    """
+    i_min, i_max = params.ratio_limits
+    if not i_min <= initial_ratio <= i_max:
+        raise ValueError(f"initial_ratio = {initial_ratio!r} is out of range: must be within "
+                         f"the admissible ratio range [{i_min:.6g}, {i_max:.6g}]")
+    b = ModelBuilder(name, symbol_type)
+    p = b.parameters_from(params, symbolic)
+    ratio = b.state("ratio", "-", nominal=1.0, start=initial_ratio,
+                    description="geometric ratio R_s / R_p")
+    w_p = b.state("primary_speed", "rad/s", nominal=SPEED_NOMINAL, start=initial_speed,
+                  description="primary pulley speed")
+    w_s = b.state("secondary_speed", "rad/s", nominal=SPEED_NOMINAL,
+                  start=initial_speed / initial_ratio, description="secondary pulley speed")
+    force_bounds = (0.0, MAX_CLAMPING_FORCE)
+    f_p = b.input("primary_force", "N", nominal=FORCE_NOMINAL, default=FORCE_NOMINAL,
+                  bounds=force_bounds, description="primary clamping force")
+    f_s = b.input("secondary_force", "N", nominal=FORCE_NOMINAL, default=FORCE_NOMINAL,
+                  bounds=force_bounds, description="secondary clamping force")
+    t_in = b.input("input_torque", "N m", nominal=TORQUE_NOMINAL,
+                   description="torque driving the primary shaft")
+    t_out = b.input("load_torque", "N m", nominal=TORQUE_NOMINAL,
+                    description="load torque on the secondary shaft")
+
+    r_p, r_s = geometry.radii_from_ratio(ratio, p.belt_length, p.center_distance)
+    nu = slip(w_p, w_s, ratio, p)
+    lam = traction_coefficient(nu, ratio, p)
+    cos_beta = backend(ratio).cos(p.sheave_half_angle)
+    t_p = lam * 2.0 * f_s * r_p / cos_beta  # seed 001 eq. 33 solved for T_p
+    t_max = torque_capacity(f_s, r_p, p)
+    tau = t_p / t_max
+    rate = shift_rate(ratio, w_p, f_p, f_s, tau, p)
+
+    b.ode("ratio", rate)
+    b.ode("primary_speed", (t_in - t_p) / p.primary_inertia)
+    b.ode("secondary_speed", (ratio * t_p - t_out) / p.secondary_inertia)
+
+    b.output("slip", nu, "-", nominal=0.01, description="nu = 1 - i w_s / w_p")
+    b.output("traction_coefficient", lam, "-", nominal=0.1)
+    b.output("primary_radius", r_p, "m", nominal=0.05)
+    b.output("secondary_radius", r_s, "m", nominal=0.05)
+    b.output("primary_torque", t_p, "N m", nominal=TORQUE_NOMINAL,
+             description="belt torque on the primary pulley")
+    b.output("secondary_torque", ratio * t_p, "N m", nominal=TORQUE_NOMINAL,
+             description="belt torque on the secondary pulley")
+    b.output("torque_capacity", t_max, "N m", nominal=TORQUE_NOMINAL)
+    b.output("torque_ratio", tau, "-", description="T_p / T_p,max")
+    b.output("thrust_ratio", thrust_ratio(ratio, tau, p), "-")
+    b.output("equilibrium_primary_force", thrust_ratio(ratio, tau, p) * f_s, "N",
+             nominal=FORCE_NOMINAL, description="kappa F_s: primary force holding the ratio")
+    b.output("shift_rate", rate, "1/s")
+    b.output("input_power", t_in * w_p, "W", nominal=3e4)
+    b.output("output_power", t_out * w_s, "W", nominal=3e4)
+    b.output("slip_power", t_p * (w_p - ratio * w_s), "W", nominal=3e2,
+             description="belt slip loss T_p (w_p - i w_s)")
+    b.output("kinetic_energy", 0.5 * p.primary_inertia * w_p**2
+             + 0.5 * p.secondary_inertia * w_s**2, "J", nominal=1e3)
+    return b.build()

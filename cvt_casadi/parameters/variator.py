@@ -1,0 +1,89 @@
+"""Parameters of the control-oriented variator (DESIGN.md section 4; seeds 001, 003, 004)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .. import geometry
+from .base import Parameters, choice, quantity
+
+SHIFT_LAWS = ("ide", "cmm_creep")
+
+
+@dataclasses.dataclass(frozen=True)
+class VariatorParams(Parameters):
+    """Control-oriented push-belt variator: geometry, traction curve, shift law, inertias.
+
+    The traction curve ``lambda(nu)`` is a magic-formula curve whose peak value and peak slip
+    are given at three anchor ratios (low, medium, overdrive, as in seed 001 Fig. 12 after
+    Bonsen et al.) and interpolated quadratically in ``ln(ratio)``.
+    """
+
+    center_distance: float = quantity("m", low=0.0, description="pulley centre distance a")
+    belt_length: float = quantity("m", low=0.0, description="belt pitch length L")
+    primary_min_radius: float = quantity("m", low=0.0, description="minimum primary radius")
+    secondary_min_radius: float = quantity("m", low=0.0, description="minimum secondary radius")
+    sheave_half_angle: float = quantity("rad", low=0.0, high=math.pi / 4,
+                                        description="sheave half-angle beta")
+    friction_coefficient: float = quantity("-", low=0.0, high=0.5,
+                                           description="belt-pulley friction mu in T_max")
+    primary_inertia: float = quantity("kg m^2", low=0.0,
+                                      description="inertia on the primary shaft")
+    secondary_inertia: float = quantity("kg m^2", low=0.0,
+                                        description="inertia on the secondary shaft")
+    traction_anchor_ratios: tuple[float, float, float] = dataclasses.field(
+        metadata={"description": "geometric ratios (low, medium, overdrive) of the anchors"})
+    traction_peaks: tuple[float, float, float] = dataclasses.field(
+        metadata={"description": "peak traction coefficient at the anchor ratios [-]"})
+    traction_peak_slips: tuple[float, float, float] = dataclasses.field(
+        metadata={"description": "slip at the traction peak at the anchor ratios [-]"})
+    traction_shape: float = quantity("-", low=1.0, high=2.0,
+                                     description="magic-formula C: macro-slip level "
+                                                 "lambda(inf)/peak = sin(C pi/2)")
+    shift_law: str = choice(SHIFT_LAWS, description="shift-rate law")
+    shift_gain: float = quantity("1/(N rad)", low=0.0,
+                                 description="Ide gain k: di/dt = -k w_p (F_p - kappa F_s)")
+    creep_shift_gain: float = quantity("1/rad", low=0.0,
+                                       description="CMM creep gain: di/dt = -k w_p ln(F_p/F_p*)")
+    thrust_ratio_coefficient: float = quantity("-", low=0.0, high=5.0, low_inclusive=True,
+                                               description="c in kappa = ratio^(c tau)")
+    primary_max_radius: float = quantity("m", low=0.0, default=math.inf,
+                                         allow_inf=True,
+                                         description="maximum primary radius (inf: no limit)")
+    secondary_max_radius: float = quantity("m", low=0.0, default=math.inf,
+                                           allow_inf=True,
+                                           description="maximum secondary radius (inf: none)")
+    ratio_stop_width: float = quantity("-", low=0.0, high=0.2, default=0.01,
+                                       description="smoothing width of the ratio end stops")
+    slip_speed_width: float = quantity("rad/s", low=0.0, high=50.0, default=1.0,
+                                       description="regularisation of |w_p| in slip and shift")
+    shift_direction_width: float = quantity("1/s", low=0.0, high=1.0, default=1e-3,
+                                            description="smoothing of the shift direction")
+    force_floor: float = quantity("N", low=0.0, high=1e4, default=100.0,
+                                  description="regularisation of forces in ln(F_p/F_p*)")
+
+    def _check_relations(self) -> None:
+        owner = type(self).__name__
+        for name in ("traction_anchor_ratios", "traction_peaks", "traction_peak_slips"):
+            value = getattr(self, name)
+            if (len(value) != 3 or not all(isinstance(v, (int, float)) for v in value)
+                    or not all(0 < v < math.inf for v in value)):
+                raise ValueError(f"{owner}.{name} = {value!r} must be three finite "
+                                 "numbers > 0")
+        lo, med, od = self.traction_anchor_ratios
+        if not lo > med > od:
+            raise ValueError(f"{owner}.traction_anchor_ratios = {self.traction_anchor_ratios!r}"
+                             " must be decreasing (low > medium > overdrive)")
+        if max(self.traction_peaks) > 0.5 or max(self.traction_peak_slips) > 0.5:
+            raise ValueError(f"{owner}: traction peaks and peak slips must be <= 0.5")
+        geometry.ratio_range(self.belt_length, self.center_distance, self.primary_min_radius,
+                             self.secondary_min_radius, self.primary_max_radius,
+                             self.secondary_max_radius)
+
+    @property
+    def ratio_limits(self) -> tuple[float, float]:
+        """Admissible geometric ratio range ``(i_min, i_max)`` from the geometry."""
+        return geometry.ratio_range(self.belt_length, self.center_distance,
+                                    self.primary_min_radius, self.secondary_min_radius,
+                                    self.primary_max_radius, self.secondary_max_radius)

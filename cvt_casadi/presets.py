@@ -1,0 +1,148 @@
+"""Named parameter presets, each citing its source; every assumption beyond it is marked.
+
+* :func:`passenger_car`: seed 004 (Procedia Engineering 16 (2011) 363-368), Appendix A.
+* :func:`bhate2009`: seed 000 (R. V. Bhate, MS thesis, UNC Charlotte 2009), Fig. 12 / init.m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from . import geometry
+from .parameters import (
+    DrivelineParams,
+    Parameters,
+    TransientCase,
+    TransientVariatorParams,
+    VariatorParams,
+    VehicleParams,
+)
+from .parameters.base import quantity
+
+RPM = math.pi / 30.0  # rad/s per rpm
+
+
+@dataclasses.dataclass(frozen=True)
+class PassengerCar(Parameters):
+    """Whole-vehicle parameter bundle of seed 004's light passenger car."""
+
+    variator: VariatorParams
+    vehicle: VehicleParams
+    driveline: DrivelineParams
+    engine_max_power: float = quantity("W", low=0.0, description="P_emax")
+    engine_max_torque: float = quantity("N m", low=0.0, description="T_emax")
+    stated_ratio_min: float = quantity("-", low=0.0, description="seed's lowest CVT ratio")
+    stated_ratio_max: float = quantity("-", low=0.0, description="seed's highest CVT ratio")
+
+
+@dataclasses.dataclass(frozen=True)
+class Bhate2009(Parameters):
+    """Transient belt-element variator and default run of seed 000."""
+
+    variator: TransientVariatorParams
+    case: TransientCase
+
+
+def passenger_car_variator(**changes: float) -> VariatorParams:
+    """Control-oriented variator of the seed 004 car (centre distance, minimum radii, range).
+
+    Seed 004, Appendix A gives the centre distance (0.15 m), the minimum radii (0.03057 m
+    primary, 0.03231 m secondary) and the ratio range 0.442-2.45; the belt length is not
+    given.  **Assumption:** the belt length is the mean of the lengths implied by the two ends
+    of the stated range, so that both ends are met within 0.5 %.  Every other value is an
+    assumption, typical of a 1.5-2 L push-belt CVT (DESIGN.md section 4), marked below.
+    """
+    a, rp_min, rs_min, i_lo, i_hi = 0.15, 0.03057, 0.03231, 0.442, 2.45
+    length = 0.5 * (geometry.belt_length(rp_min, i_hi * rp_min, a)
+                    + geometry.belt_length(rs_min / i_lo, rs_min, a))
+    values = dict(
+        center_distance=a,
+        belt_length=float(length),
+        primary_min_radius=rp_min,
+        secondary_min_radius=rs_min,
+        sheave_half_angle=math.radians(11.0),  # assumption: typical push-belt (DESIGN.md)
+        friction_coefficient=0.09,  # assumption: typical push-belt mu (DESIGN.md)
+        primary_inertia=0.02,  # assumption: primary pulley set with shaft [kg m^2]
+        secondary_inertia=0.03,  # assumption: secondary pulley set with shaft [kg m^2]
+        # assumption: anchors at the ratios of seed 001 Fig. 12 (speed ratios 0.4, 1.1, 2.26
+        # read as geometric ratios 2.5, 0.909, 0.442); peaks and peak slips chosen within
+        # the ranges that figure and DESIGN.md give (peak 0.09-0.11 at 1-2 % slip).
+        traction_anchor_ratios=(2.5, 1.0 / 1.1, 1.0 / 2.26),
+        traction_peaks=(0.095, 0.100, 0.105),
+        traction_peak_slips=(0.020, 0.015, 0.012),
+        traction_shape=1.15,  # assumption: macro-slip plateau at 97 % of the peak
+        shift_law="ide",
+        # assumption: about 1 ratio/s at w_p = 300 rad/s for a 3 kN force offset (DESIGN.md)
+        shift_gain=1.0 / (300.0 * 3000.0),
+        # assumption: same rate for F_p 30 % above its equilibrium value
+        creep_shift_gain=1.0 / (300.0 * math.log(1.3)),
+        # assumption: kappa = i^(0.5 tau), i.e. thrust ratio 1.56 at full load in low and
+        # 0.66 in overdrive; a fit of the qualitative CMM result (seed 003) pending the map
+        thrust_ratio_coefficient=0.5,
+    )
+    values.update(changes)
+    return VariatorParams(**values)
+
+
+def passenger_car(**variator_changes: float) -> PassengerCar:
+    """Seed 004's light passenger car with a dual-state CVT (Appendix A), SI units."""
+    return PassengerCar(
+        variator=passenger_car_variator(**variator_changes),
+        vehicle=VehicleParams(
+            mass=1560.0,
+            frontal_area=1.68,
+            drag_coefficient=0.32,
+            rolling_resistance_coefficient=0.012,
+            wheel_radius=0.27,
+            air_density=1.2,  # assumption: ISA sea level, 20 degC
+        ),
+        driveline=DrivelineParams(
+            final_drive_ratio=5.249,
+            final_drive_efficiency=0.97,  # assumption: typical helical final drive
+            wheel_inertia=3.2,  # assumption: four wheels at 0.8 kg m^2 each
+        ),
+        engine_max_power=56e3,
+        engine_max_torque=115.0,
+        stated_ratio_min=0.442,
+        stated_ratio_max=2.45,
+    )
+
+
+def bhate2009() -> Bhate2009:
+    """Seed 000's transient variator and its default run (Fig. 12 / init.m, Appendix B).
+
+    Values: a = 0.5 m, I = 0.025 kg m^2 each, mu_a = mu_b = 0.25, rho_b = 1.5 kg/m,
+    rho_e = 2 kg/m, beta = pi/12, r1 = 0.0508 m, r2 = 0.0889 m, r_min = 0.0127 m,
+    r_max = 0.1651 m, Fz2 = 30 kN, T_in = 200 N m, T_load = 100 N m, w2(0) = 750 rpm,
+    r2_dot(0) = -0.025 m/s, v(0) = 0.98, Q2(0) = 1500 N, T1 = 1.5 T2, Q1 = 1.5 Q2, and the
+    constant driver speed of chapter 3, 2500 rpm.
+    """
+    return Bhate2009(
+        variator=TransientVariatorParams(
+            center_distance=0.5,
+            primary_inertia=0.025,
+            secondary_inertia=0.025,
+            band_friction_coefficient=0.25,
+            pulley_friction_coefficient=0.25,
+            band_mass_per_length=1.5,
+            element_mass_per_length=2.0,
+            sheave_half_angle=math.pi / 12,
+            min_radius=0.0127,
+            max_radius=0.1651,
+        ),
+        case=TransientCase(
+            primary_radius=0.0508,
+            secondary_radius=0.0889,
+            driven_axial_force=30e3,
+            input_torque=200.0,
+            load_torque=100.0,
+            secondary_speed=750 * RPM,
+            secondary_radial_velocity=-0.025,
+            slip_parameter=0.98,
+            secondary_compression=1500.0,
+            tension_ratio=1.5,
+            compression_ratio=1.5,
+            driver_speed=2500 * RPM,
+        ),
+    )

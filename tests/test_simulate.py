@@ -1,0 +1,192 @@
+"""Simulation: analytic solutions, CVODES vs IDAS, convergence, failures, bad input, export."""
+
+from __future__ import annotations
+
+import csv
+
+import casadi as cs
+import numpy as np
+import pytest
+from conftest import loaded_variator
+
+from cvt_casadi import ModelBuilder, SimulationError, TimeSeries, simulate
+
+
+def _decay():
+    b = ModelBuilder("decay")
+    x = b.state("x", "m", start=1.0)
+    u = b.input("u", "m/s", bounds=(-10.0, 10.0))
+    k = b.parameter("k", 2.0, "1/s", bounds=(0.0, 100.0))
+    b.ode("x", -k * x + u)
+    b.output("x_squared", x * x, "m^2")
+    return b.build()
+
+
+def test_constant_step_and_ramp_inputs_match_analytic_solutions():
+    m, t = _decay(), np.linspace(0.0, 2.0, 41)
+    res = simulate(m, t, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(res["x"], np.exp(-2 * t), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res["x_squared"], res["x"] ** 2, rtol=1e-14)
+    # a held step at t = 0.73 (not on the output grid): solver restarts there
+    res = simulate(m, t, inputs={"u": TimeSeries([0.0, 0.73], [0.0, 1.0], "previous")},
+                   rtol=1e-11, atol=1e-12)
+    after = t >= 0.73
+    exact = np.exp(-2 * t) + after * 0.5 * (1 - np.exp(-2 * (t - 0.73)))
+    np.testing.assert_allclose(res["x"], exact, atol=1e-9)
+    assert res.stats["restarts"] == 1
+    np.testing.assert_array_equal(res["u"], after.astype(float))
+    # ramp u = t from x0 = 0: x = t/2 - 1/4 + exp(-2t)/4, given on the output grid
+    res = simulate(m, t, inputs={"u": t}, x0={"x": 0.0}, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(res["x"], t / 2 - 0.25 + np.exp(-2 * t) / 4, atol=1e-9)
+    # parameter override
+    res = simulate(m, t, params={"k": 1.0}, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(res["x"], np.exp(-t), atol=1e-9)
+
+
+def test_piecewise_linear_input_with_kinks_between_output_times():
+    m, t = _decay(), np.linspace(0.0, 3.0, 7)
+    tri = TimeSeries([0.0, 1.1, 2.2], [0.0, 1.1, 0.0])
+    res = simulate(m, t, inputs={"u": tri}, x0=[0.0], rtol=1e-11, atol=1e-12)
+    dense = simulate(m, np.linspace(0, 3, 3001), inputs={"u": tri}, x0=[0.0], rtol=1e-11,
+                     atol=1e-12)
+    np.testing.assert_allclose(res["x"], dense.at("x", t), atol=1e-9)
+
+
+def _dae_and_ode():
+    """Index-1 DAE x' = z, 0 = z + sin(x) - u  and its ODE form x' = u - sin(x)."""
+    b = ModelBuilder("dae")
+    x = b.state("x", "rad", start=0.3)
+    z = b.algebraic("z", "rad/s", guess=0.0)
+    u = b.input("u", "rad/s", default=0.2)
+    b.ode("x", z)
+    b.alg("z", z + cs.sin(x) - u)
+    b.output("sin_x", cs.sin(x), "-")
+    dae = b.build()
+    b = ModelBuilder("ode")
+    x = b.state("x", "rad", start=0.3)
+    u = b.input("u", "rad/s", default=0.2)
+    b.ode("x", u - cs.sin(x))
+    return dae, b.build()
+
+
+def test_idas_on_dae_agrees_with_cvodes_on_ode_form():
+    dae, ode = _dae_and_ode()
+    t = np.linspace(0.0, 5.0, 51)
+    u = TimeSeries([0.0, 2.0, 4.0], [0.2, 1.5, -0.5])
+    r_dae = simulate(dae, t, inputs={"u": u}, rtol=1e-10, atol=1e-10)
+    r_ode = simulate(ode, t, inputs={"u": u}, rtol=1e-10, atol=1e-10)
+    assert r_dae.kinds["z"] == "algebraic"
+    np.testing.assert_allclose(r_dae["x"], r_ode["x"], atol=1e-7)
+    np.testing.assert_allclose(r_dae["z"], u(t) - np.sin(r_ode["x"]), atol=1e-7)
+
+
+def test_dae_with_held_input_step_reinitialises_algebraics():
+    dae, ode = _dae_and_ode()
+    t = np.linspace(0.0, 2.0, 21)
+    u = TimeSeries([0.0, 1.0], [0.2, 1.0], "previous")
+    r_dae = simulate(dae, t, inputs={"u": u}, rtol=1e-10, atol=1e-10)
+    r_ode = simulate(ode, t, inputs={"u": u}, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(r_dae["x"], r_ode["x"], atol=1e-7)
+    k = int(np.searchsorted(t, 1.0))
+    assert r_dae["z"][k] == pytest.approx(1.0 - np.sin(r_dae["x"][k]), abs=1e-9)
+
+
+def test_inconsistent_dae_initialisation_is_reported():
+    b = ModelBuilder("nosol")
+    b.state("x", "m", start=0.0)
+    z = b.algebraic("z", "m", guess=0.0)
+    b.ode("x", z)
+    b.alg("z", z * z + 1.0)  # no real root
+    with pytest.raises(SimulationError, match="no consistent initial value"):
+        simulate(b.build(), [0.0, 1.0])
+
+
+def test_tightening_tolerances_converges(variator):
+    model = loaded_variator(variator, coefficient=0.2, hold_ratio=False)
+    t = np.linspace(0.0, 5.0, 51)
+    inputs = {"input_torque": 40.0, "secondary_force": 1.2e4,
+              "primary_force": TimeSeries([0, 1, 3, 5], [1.2e4, 1.2e4, 1.3e4, 1.3e4])}
+    ref = simulate(model, t, inputs=inputs, rtol=1e-12, atol=1e-12)
+    assert np.ptp(ref["ratio"]) > 0.2  # the run really shifts
+    errors = []
+    for tol in (1e-4, 1e-6, 1e-8):
+        r = simulate(model, t, inputs=inputs, rtol=tol, atol=tol)
+        errors.append(max(np.max(np.abs(r[n] - ref[n]) / np.max(np.abs(ref[n])))
+                          for n in ("ratio", "primary_speed", "secondary_speed")))
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 1e-5
+
+
+def _blow_up():
+    b = ModelBuilder("blow_up")
+    x = b.state("x", "-", start=1.0)
+    b.ode("x", x * x)  # x = 1 / (1 - t): finite-time blow-up at t = 1
+    return b.build()
+
+
+def test_integrator_failure_raises_with_partial_result():
+    with pytest.raises(SimulationError) as info:
+        simulate(_blow_up(), np.linspace(0.0, 2.0, 9), max_num_steps=2000)
+    err = info.value
+    assert 0.99 < err.time <= 1.0
+    assert "failed" in str(err) and "t = " in str(err)
+    assert err.partial is not None
+    np.testing.assert_allclose(err.partial.t, [0.0, 0.25, 0.5, 0.75])
+    np.testing.assert_allclose(err.partial["x"], 1.0 / (1.0 - err.partial.t), rtol=1e-4)
+    assert err.state["x"] > 1e3
+
+
+def test_non_finite_output_is_an_error_not_a_silent_nan():
+    b = ModelBuilder("nan_out")
+    x = b.state("x", "m", start=1.0)
+    b.ode("x", -1.0)
+    b.output("log_x", cs.log(x), "-")  # NaN once x < 0 (t > 1)
+    with pytest.raises(SimulationError, match="non-finite values") as info:
+        simulate(b.build(), np.linspace(0.0, 2.0, 21))
+    assert info.value.partial.t[-1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"t": [0.0, 1.0, 0.5]}, "strictly increasing"),
+        ({"t": [0.0]}, "at least 2"),
+        ({"inputs": {"throttle": 1.0}}, r"inputs: \['u'\]"),
+        ({"inputs": {"u": 50.0}}, r"'u'.*out of range"),
+        ({"inputs": {"u": [1.0, 2.0]}}, "len\\(t\\)"),
+        ({"params": {"k": -1.0}}, "'k'.*out of range"),
+        ({"params": {"kk": 1.0}}, "no parameter 'kk'"),
+        ({"x0": {"y": 1.0}}, "no state 'y'"),
+        ({"rtol": 0.0}, "rtol"),
+        ({"solver": "rk4"}, "solver"),
+    ],
+)
+def test_bad_input_is_rejected_before_solving(kwargs, match):
+    args = {"t": np.linspace(0.0, 1.0, 11)}
+    args.update(kwargs)
+    with pytest.raises((ValueError, KeyError), match=match):
+        simulate(_decay(), **args)
+
+
+def test_timeseries_validation():
+    with pytest.raises(ValueError, match="strictly increasing"):
+        TimeSeries([0.0, 0.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="interpolation"):
+        TimeSeries([0.0], [1.0], "cubic")
+    with pytest.raises(ValueError, match="finite"):
+        TimeSeries([0.0, 1.0], [1.0, np.nan])
+
+
+def test_result_access_csv_and_plot(tmp_path):
+    res = simulate(_decay(), np.linspace(0.0, 1.0, 11))
+    assert res.units["x_squared"] == "m^2" and res.kinds["k"] == "parameter"
+    with pytest.raises(KeyError, match="valid names"):
+        res["nope"]
+    path = res.to_csv(tmp_path / "out.csv")
+    with path.open() as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:2] == ["time [s]", "x [m]"]
+    assert float(rows[-1][1]) == pytest.approx(res.final("x"), rel=1e-15)
+    fig = res.plot(["x", ("x_squared", "u")])
+    assert len(fig.axes) == 2
+    assert res.until(0.5).t[-1] == pytest.approx(0.5)
