@@ -139,10 +139,10 @@ def test_jacobians_match_finite_differences(variator):
                       rng.uniform(0, 100)])
         exact = variator.jacobian_function(x, [], u, [])
         funs = {
-            "ode_x": lambda v, u=u: np.ravel(variator.dae_function(v, [], u, [])[0]),
-            "ode_u": lambda v, x=x: np.ravel(variator.dae_function(x, [], v, [])[0]),
-            "y_x": lambda v, u=u: np.ravel(variator.output_function(v, [], u, [])),
-            "y_u": lambda v, x=x: np.ravel(variator.output_function(x, [], v, [])),
+            "ode_x": lambda v, u=u: np.array(variator.dae_function(v, [], u, [])[0]).ravel(),
+            "ode_u": lambda v, x=x: np.array(variator.dae_function(x, [], v, [])[0]).ravel(),
+            "y_x": lambda v, u=u: np.array(variator.output_function(v, [], u, [])).ravel(),
+            "y_u": lambda v, x=x: np.array(variator.output_function(x, [], v, [])).ravel(),
         }
         for key, fun in funs.items():
             numeric = _central_differences(fun, x if key.endswith("x") else u)
