@@ -21,18 +21,10 @@ def variator(car_variator_params):
     return variator_model(car_variator_params, initial_ratio=1.0, initial_speed=200.0)
 
 
-def viscous_load(coefficient: float, name: str = "load"):
-    """A load torque proportional to the secondary speed: ``T = c w_s``."""
-    b = ModelBuilder(name)
-    w = b.input("load_speed", "rad/s", nominal=300.0)
-    b.output("load_torque_out", coefficient * w, "N m")
-    return b.build()
-
-
 def loaded_variator(variator_model_, coefficient: float, hold_ratio: bool):
     """Variator driving a viscous load; optionally the primary force holds the ratio."""
     connections = {"load_torque": "load_torque_out", "load_speed": "secondary_speed"}
     if hold_ratio:
         connections["primary_force"] = "equilibrium_primary_force"
-    return compose("loaded_variator", [variator_model_, viscous_load(coefficient)],
+    return compose("loaded_variator", [variator_model_, viscous_load_model(coefficient)],
                    connections)

@@ -1,0 +1,47 @@
+"""Ready-made runs of the library's models (used by the CLI, notebooks and benchmarks)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .components.load import viscous_load_model
+from .components.variator import variator_model
+from .model import Model, compose
+from .parameters import VariatorParams
+from .results import SimResult
+from .simulate import TimeSeries, simulate
+
+
+def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
+                      hold_ratio: bool, initial_ratio: float = 1.0,
+                      initial_speed: float = 250.0) -> Model:
+    """The variator driving a viscous brake; optionally the primary force holds the ratio.
+
+    With ``hold_ratio`` the primary force input is replaced by the equilibrium force
+    ``kappa(i, tau) F_s`` (output ``equilibrium_primary_force``), so the ratio stays put.
+    """
+    connections = {"load_torque": "load_torque_out", "load_speed": "secondary_speed"}
+    if hold_ratio:
+        connections["primary_force"] = "equilibrium_primary_force"
+    return compose("variator_on_brake",
+                   [variator_model(params, initial_ratio=initial_ratio,
+                                   initial_speed=initial_speed),
+                    viscous_load_model(brake_coefficient)], connections)
+
+
+def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
+                        force_before: float = 1.5e4, force_after: float = 7.0e3,
+                        step_time: float = 1.0, duration: float = 3.0,
+                        ratio: float = 1.0, rtol: float = 1e-8) -> SimResult:
+    """Secondary clamping-force step at constant input torque, ratio held.
+
+    The brake is sized so the secondary runs at about 250 rad/s / ratio; the run starts from
+    the no-slip speeds and settles before the step.
+    """
+    speed = 250.0
+    model = variator_on_brake(params, brake_coefficient=input_torque * ratio**2 / speed,
+                              hold_ratio=True, initial_ratio=ratio, initial_speed=speed)
+    t = np.linspace(0.0, duration, int(round(duration * 200)) + 1)
+    force = TimeSeries([0.0, step_time], [force_before, force_after], "previous")
+    return simulate(model, t, inputs={"input_torque": input_torque, "secondary_force": force},
+                    rtol=rtol, atol=rtol)
