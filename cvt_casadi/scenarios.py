@@ -12,10 +12,8 @@ from .results import SimResult
 from .simulate import TimeSeries, simulate
 
 
-def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
-                      hold_ratio: bool, initial_ratio: float = 1.0,
-                      initial_speed: float = 250.0) -> Model:
-    """The variator driving a viscous brake; optionally the primary force holds the ratio.
+def on_brake(variator: Model, brake_coefficient: float, hold_ratio: bool) -> Model:
+    """A built variator Model driving a viscous brake ``T = c w_s``.
 
     With ``hold_ratio`` the primary force input is replaced by the equilibrium force
     ``kappa(i, tau) F_s`` (output ``equilibrium_primary_force``), so the ratio stays put.
@@ -23,10 +21,16 @@ def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
     connections = {"load_torque": "load_torque_out", "load_speed": "secondary_speed"}
     if hold_ratio:
         connections["primary_force"] = "equilibrium_primary_force"
-    return compose("variator_on_brake",
-                   [variator_model(params, initial_ratio=initial_ratio,
-                                   initial_speed=initial_speed),
-                    viscous_load_model(brake_coefficient)], connections)
+    return compose(f"{variator.name}_on_brake",
+                   [variator, viscous_load_model(brake_coefficient)], connections)
+
+
+def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
+                      hold_ratio: bool, initial_ratio: float = 1.0,
+                      initial_speed: float = 250.0) -> Model:
+    """Build the variator from ``params`` and put it on a viscous brake (see :func:`on_brake`)."""
+    model = variator_model(params, initial_ratio=initial_ratio, initial_speed=initial_speed)
+    return on_brake(model, brake_coefficient, hold_ratio)
 
 
 def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
@@ -41,7 +45,7 @@ def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
     speed = 250.0
     model = variator_on_brake(params, brake_coefficient=input_torque * ratio**2 / speed,
                               hold_ratio=True, initial_ratio=ratio, initial_speed=speed)
-    t = np.linspace(0.0, duration, int(round(duration * 200)) + 1)
+    t = np.linspace(0.0, duration, round(duration * 200) + 1)
     force = TimeSeries([0.0, step_time], [force_before, force_after], "previous")
     return simulate(model, t, inputs={"input_torque": input_torque, "secondary_force": force},
                     rtol=rtol, atol=rtol)

@@ -1,4 +1,4 @@
-"""Shared fixtures: the passenger-car variator and small reference models."""
+"""Shared fixtures: the passenger-car variator and the variator on a viscous brake."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import pytest
 
 matplotlib.use("Agg")
 
-from cvt_casadi import ModelBuilder, compose, presets
+from cvt_casadi import presets
 from cvt_casadi.components.variator import variator_model
+from cvt_casadi.scenarios import on_brake
 
 
 @pytest.fixture(scope="session")
@@ -23,8 +24,4 @@ def variator(car_variator_params):
 
 def loaded_variator(variator_model_, coefficient: float, hold_ratio: bool):
     """Variator driving a viscous load; optionally the primary force holds the ratio."""
-    connections = {"load_torque": "load_torque_out", "load_speed": "secondary_speed"}
-    if hold_ratio:
-        connections["primary_force"] = "equilibrium_primary_force"
-    return compose("loaded_variator", [variator_model_, viscous_load_model(coefficient)],
-                   connections)
+    return on_brake(variator_model_, coefficient, hold_ratio)

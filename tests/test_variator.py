@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import loaded_variator
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import loaded_variator
 from cvt_casadi import ModelBuilder, TimeSeries, compose, simulate
 from cvt_casadi.components import variator as var
 from cvt_casadi.components.variator import variator_model
