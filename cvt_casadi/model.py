@@ -77,6 +77,22 @@ class Signal:
             )
 
 
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """A zero-crossing event of a model.
+
+    The event fires when ``indicator`` crosses zero from positive to negative (write it so it is
+    positive before the event).  ``reset`` maps state names to expressions giving their values
+    just after the event (other states are continuous); a ``terminal`` event ends the run.
+    """
+
+    name: str
+    indicator: Any
+    reset: Mapping[str, Any]
+    terminal: bool = False
+    description: str = ""
+
+
 def _symbol_factory(symbol_type: str):
     if symbol_type == "SX":
         return cs.SX
@@ -130,6 +146,7 @@ class ModelBuilder:
         self._ode: dict[str, Any] = {}
         self._alg: dict[str, Any] = {}
         self._outputs: dict[str, Any] = {}
+        self._events: dict[str, Event] = {}
 
     # -- declarations -------------------------------------------------------------------
     def _declare(self, signal: Signal) -> Any:
@@ -240,6 +257,31 @@ class ModelBuilder:
             raise ModelError(f"model '{self.name}': equation for '{name}' is set twice")
         table[name] = expr
 
+    def event(self, name: str, indicator: Any, reset: Mapping[str, Any] | None = None, *,
+              terminal: bool = False, description: str = "") -> None:
+        """Declare a zero-crossing event (see :class:`Event`).
+
+        Parameters
+        ----------
+        name : str
+            Unique event name (appears in the event log).
+        indicator : expression
+            Fires when it crosses zero from positive to negative.
+        reset : mapping of str to expression, optional
+            New values of states just after the event, as expressions of the values before.
+        terminal : bool
+            End the simulation at this event (a guard).
+        """
+        if name in self._events:
+            raise ModelError(f"model '{self.name}': event '{name}' is declared twice")
+        reset = dict(reset or {})
+        bad = [k for k in reset if self._signals.get(k) is None
+               or self._signals[k].kind != "state"]
+        if bad:
+            raise ModelError(f"model '{self.name}': event '{name}' resets {bad}, which are not "
+                             "states")
+        self._events[name] = Event(name, indicator, reset, terminal, description)
+
     def symbol(self, name: str) -> Any:
         """Symbol of a declared state, algebraic variable, input or parameter."""
         return self._symbols[name]
@@ -258,6 +300,7 @@ class ModelBuilder:
         return Model(
             self.name, self.symbol_type, signals, self._symbols,
             ode=self._ode, alg=self._alg, outputs=self._outputs,
+            events=tuple(self._events.values()),
         )
 
 
@@ -269,7 +312,8 @@ class Model:
 
     def __init__(self, name: str, symbol_type: str, signals: Sequence[Signal],
                  symbols: Mapping[str, Any], *, ode: Mapping[str, Any],
-                 alg: Mapping[str, Any], outputs: Mapping[str, Any]):
+                 alg: Mapping[str, Any], outputs: Mapping[str, Any],
+                 events: Sequence[Event] = ()):
         self.name = name
         self.symbol_type = symbol_type
         self._sym = _symbol_factory(symbol_type)
@@ -292,6 +336,8 @@ class Model:
         self.alg = self._column([alg[s.name] for s in self.algebraics], "alg")
         self.y = self._column([outputs[s.name] for s in self.outputs], "output")
         self._output_exprs = dict(outputs)
+        self.events: tuple[Event, ...] = tuple(events)
+        self.indicators = self._column([e.indicator for e in self.events], "event indicator")
         self._check()
 
     # -- construction helpers -----------------------------------------------------------------
@@ -316,7 +362,16 @@ class Model:
 
     def _check(self) -> None:
         declared = [self._symbols[n] for n in self._symbols]
-        exprs = cs.vertcat(self.ode, self.alg, self.y)
+        resets = [v for e in self.events for v in e.reset.values()]
+        exprs = cs.vertcat(self.ode, self.alg, self.y, self.indicators, *resets)
+        names = [e.name for e in self.events]
+        if len(set(names)) != len(names):
+            raise ModelError(f"model '{self.name}': event names are not unique: {names}")
+        for e in self.events:
+            bad = [k for k in e.reset if k not in self.signals
+                   or self.signals[k].kind != "state"]
+            if bad:
+                raise ModelError(f"model '{self.name}': event '{e.name}' resets non-states {bad}")
         free = [v for v in cs.symvar(exprs)
                 if not any(cs.is_equal(v, d) for d in declared)]
         if free:
@@ -446,6 +501,23 @@ class Model:
                            ["x", "z", "u", "p"], ["y"])
 
     @cached_property
+    def event_function(self) -> cs.Function:
+        """``(x, z, u, p) -> indicators`` (one row per event, in :attr:`events` order)."""
+        return cs.Function(f"{self.name}_events", self._args(), [self.indicators],
+                           ["x", "z", "u", "p"], ["indicators"])
+
+    @cached_property
+    def reset_functions(self) -> tuple[cs.Function, ...]:
+        """Per event, ``(x, z, u, p) -> x_after`` (states not reset are unchanged)."""
+        functions = []
+        for e in self.events:
+            after = [e.reset.get(s.name, self._symbols[s.name]) for s in self.states]
+            functions.append(cs.Function(f"{self.name}_reset_{e.name}", self._args(),
+                                         [self._column(after, "reset")],
+                                         ["x", "z", "u", "p"], ["x_after"]))
+        return tuple(functions)
+
+    @cached_property
     def jacobian_function(self) -> cs.Function:
         """Exact Jacobians ``(x, z, u, p) -> (ode_x, ode_z, ode_u, alg_x, ..., y_u)``.
 
@@ -563,4 +635,7 @@ def compose(name: str, models: Sequence[Model], connections: Mapping[str, str],
             s = all_signals[inp]
             signals.append(Signal(inp, "output", s.unit, s.nominal, description=s.description))
             outputs[inp] = repl[k]
-    return Model(name, models[0].symbol_type, signals, symbols, ode=ode, alg=alg, outputs=outputs)
+    events = [Event(e.name, subst(e.indicator), {k: subst(v) for k, v in e.reset.items()},
+                    e.terminal, e.description) for m in models for e in m.events]
+    return Model(name, models[0].symbol_type, signals, symbols, ode=ode, alg=alg, outputs=outputs,
+                 events=events)

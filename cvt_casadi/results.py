@@ -50,6 +50,8 @@ class SimResult:
         self.model_name = model_name
         self.stats = dict(stats or {})
         self.events = list(events or [])
+        self.status = "completed"
+        self.termination: dict | None = None
 
     # -- access ---------------------------------------------------------------------------
     @property

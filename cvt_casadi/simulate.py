@@ -310,34 +310,142 @@ def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
     plan = _Plan(model, t, inputs, x0, z0, params)
     opts = _integrator_options(solver, rtol, atol, max_num_steps, options)
     x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
-    dae = _scaled_dae(model)
     nk = plan.knots.size
     X, Z = np.zeros((model.nx, nk)), np.zeros((model.nz, nk))
     X[:, 0] = plan.x0
     stats: dict[str, float] = {}
+    log = _EventLog(model) if model.events else None
+    end = nk - 1
     for i0, i1 in plan.segments:
         Z[:, i0] = consistent_algebraics(model, X[:, i0], plan.input_values[:, i0], plan.p,
                                          Z[:, i0] if i0 else plan.z_guess)
         grid = plan.knots[i0:i1 + 1]
-        integ = cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, opts)
+        integ = _integrator(model, solver, grid, opts, log)
+        # column 0 belongs to the start time (used by IDAS' consistent initialisation):
+        # give it the control of the segment's first interval
+        controls = plan.controls[:, i0:i1 + 1].copy()
+        controls[:, 0] = controls[:, 1]
+        x_start = X[:, i0] / x_nom
+        if log is not None:
+            x_start = np.append(x_start, 0.0)  # the "halted" flag of terminal events
         try:
-            # column 0 belongs to the start time (used by IDAS' consistent initialisation):
-            # give it the control of the segment's first interval
-            controls = plan.controls[:, i0:i1 + 1].copy()
-            controls[:, 0] = controls[:, 1]
-            sol = integ(x0=X[:, i0] / x_nom, z0=Z[:, i0] / z_nom, p=plan.p, u=controls)
+            sol = integ(x0=x_start, z0=Z[:, i0] / z_nom, p=plan.p, u=controls)
         except RuntimeError as err:
+            if log is not None and log.terminal is not None:
+                end = int(np.searchsorted(plan.knots, log.terminal["time"], "right")) - 1
+                break
             raise _failure(model, plan, solver, opts, str(err), X, Z, i0) from None
         n_seg = i1 - i0 + 1
-        X[:, i0 + 1:i1 + 1] = _unscale(sol["xf"], x_nom, n_seg)[:, 1:]
+        xf = np.array(sol["xf"]).reshape(-1, n_seg)[:model.nx]
+        X[:, i0 + 1:i1 + 1] = (xf * x_nom[:, None])[:, 1:]
         Z[:, i0 + 1:i1 + 1] = _unscale(sol["zf"], z_nom, n_seg)[:, 1:]
         for key, value in integ.stats().items():
             if key in ("nsteps", "nfevals", "netfails", "nncfails", "nlinsetups", "njevals"):
                 stats[key] = stats.get(key, 0) + value
+        if log is not None and log.terminal is not None:
+            end = int(np.searchsorted(plan.knots, log.terminal["time"], "right")) - 1
+            break
     stats["restarts"] = len(plan.segments) - 1
-    result = _assemble(model, plan, X, Z, nk, stats)
+    result = _assemble(model, plan, X, Z, end + 1, stats)
+    if log is not None:
+        result.events = log.entries
+        if log.terminal is not None:
+            result.status = f"terminated by event '{log.terminal['name']}'"
+            result.termination = log.terminal
     _raise_if_not_finite(model, plan, result, solver)
     return result
+
+
+class _EventLog(cs.Callback):
+    """Records every event the integrator applies (time, name, states before and after)."""
+
+    def __init__(self, model: Model):
+        cs.Callback.__init__(self)
+        self.model = model
+        self.names = [e.name for e in model.events]
+        self.terminal_flags = [e.terminal for e in model.events]
+        self.x_nom = model.nominal_vector("state")
+        self.entries: list[dict] = []
+        self.terminal: dict | None = None
+        self.construct(f"{model.name}_event_log", {})
+
+    def get_n_in(self) -> int:
+        return 4
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> cs.Sparsity:
+        return cs.Sparsity.dense(1, 1) if i < 2 else cs.Sparsity.dense(self.model.nx + 1, 1)
+
+    def get_sparsity_out(self, i: int) -> cs.Sparsity:
+        return cs.Sparsity.dense(self.model.nx + 1, 1)
+
+    def eval(self, arg: list) -> list:
+        index, time = int(arg[0]), float(arg[1])
+        before = np.array(arg[2]).ravel()[:-1] * self.x_nom
+        after = np.array(arg[3]).ravel()[:-1] * self.x_nom
+        names = self.model.names("state")
+        entry = {"time": time, "name": self.names[index], "terminal": self.terminal_flags[index],
+                 "state_before": dict(zip(names, map(float, before), strict=True)),
+                 "state_after": dict(zip(names, map(float, after), strict=True))}
+        if self.terminal is None:
+            self.entries.append(entry)
+            if entry["terminal"]:
+                self.terminal = entry
+        return [arg[3]]
+
+
+def _event_dae(model: Model, dae: dict, log: _EventLog, opts: dict) -> tuple[dict, dict]:
+    """Add event indicators, a halted flag and the logged transition to a scaled DAE."""
+    sym = cs.SX if model.symbol_type == "SX" else cs.MX
+    halted = sym.sym("halted")
+    x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
+    nu = model.nu
+    u = dae["u"][:nu] + dae["u"][nu:] * dae["t"]
+    indicators = model.event_function(dae["x"] * x_nom, dae["z"] * z_nom, u, dae["p"])
+    dae = dict(dae, x=cs.vertcat(dae["x"], halted),
+               ode=cs.vertcat((1 - halted) * dae["ode"], 0))
+    dae["zero"] = indicators
+    # transition(index, t, x, z, p, u) -> (post_x, post_z), in scaled variables
+    index, t = cs.MX.sym("index"), cs.MX.sym("t")
+    xa, z = cs.MX.sym("x", model.nx + 1), cs.MX.sym("z", model.nz)
+    p, ctrl = cs.MX.sym("p", model.np), cs.MX.sym("u", 2 * nu)
+    x_phys, z_phys = xa[:model.nx] * x_nom, z * z_nom
+    u_t = ctrl[:nu] + ctrl[nu:] * t
+    posts = []
+    for event, reset in zip(model.events, model.reset_functions, strict=True):
+        after = reset(x_phys, z_phys, u_t, p) / x_nom
+        posts.append(cs.vertcat(after, 1.0 if event.terminal else xa[model.nx]))
+    post = cs.conditional(index, posts, xa)
+    transition = cs.Function("transition", [index, t, xa, z, p, ctrl],
+                             [log(index, t, xa, post), z], cs.event_in(), cs.event_out())
+    opts = dict(opts, transition=transition)
+    opts.setdefault("event_tol", 1e-12)
+    opts.setdefault("max_event_iter", 100)
+    return dae, opts
+
+
+_INTEGRATORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_CACHE_SIZE = 16
+
+
+def _integrator(model: Model, solver: str, grid: np.ndarray, opts: dict,
+                log: _EventLog | None) -> cs.Function:
+    """The integrator of ``model`` over ``grid`` (cached per model when it has no events)."""
+    if log is not None:
+        dae, ev_opts = _event_dae(model, _scaled_dae(model), log, opts)
+        return cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, ev_opts)
+    cache = _INTEGRATORS.setdefault(model, {})
+    key = (solver, grid.tobytes(), repr(sorted(opts.items())))
+    integ = cache.get(key)
+    if integ is None:
+        if len(cache) >= _CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        integ = cs.integrator(f"{model.name}_sim", solver, _scaled_dae(model), grid[0], grid,
+                              opts)
+        cache[key] = integ
+    return integ
 
 
 def _unscale(values: Any, nominal: np.ndarray, n: int) -> np.ndarray:

@@ -190,3 +190,45 @@ def test_result_access_csv_and_plot(tmp_path):
     fig = res.plot(["x", ("x_squared", "u")])
     assert len(fig.axes) == 2
     assert res.until(0.5).t[-1] == pytest.approx(0.5)
+
+
+def _bouncing_ball(restitution=0.8):
+    b = ModelBuilder("ball")
+    h = b.state("height", "m", start=1.0)
+    v = b.state("velocity", "m/s", start=0.0)
+    b.ode("height", v)
+    b.ode("velocity", -9.81)
+    b.event("bounce", h, {"velocity": -restitution * v})
+    return b.build()
+
+
+def test_events_are_located_and_logged_against_the_analytic_bounce_times():
+    g, e = 9.81, 0.8
+    res = simulate(_bouncing_ball(e), np.linspace(0.0, 3.0, 61), rtol=1e-10, atol=1e-10)
+    t_first = np.sqrt(2.0 / g)
+    v_first = g * t_first
+    # successive flight times shrink by the restitution coefficient
+    times = [t_first + sum(2 * e**k * v_first / g for k in range(1, n + 1)) for n in range(5)]
+    logged = [ev["time"] for ev in res.events if ev["name"] == "bounce"][:5]
+    np.testing.assert_allclose(logged, times, atol=1e-7, rtol=0)
+    first = res.events[0]
+    assert first["state_after"]["velocity"] == pytest.approx(e * v_first, rel=1e-7)
+    assert first["state_before"]["velocity"] == pytest.approx(-v_first, rel=1e-7)
+    assert np.min(res["height"]) > -1e-6  # never below the floor on the output grid
+    assert res.status == "completed"
+
+
+def test_terminal_event_ends_the_run_and_keeps_what_came_before():
+    # fall from 1 m; stop when the height drops below 0.5 m (t = sqrt(1/g))
+    b = ModelBuilder("fall")
+    h = b.state("height", "m", start=1.0)
+    v = b.state("velocity", "m/s", start=0.0)
+    b.ode("height", v)
+    b.ode("velocity", -9.81)
+    b.event("half_way", h - 0.5, terminal=True)
+    res = simulate(b.build(), np.linspace(0.0, 2.0, 201), rtol=1e-10, atol=1e-10)
+    t_stop = np.sqrt(1.0 / 9.81)
+    assert res.status == "terminated by event 'half_way'"
+    assert res.termination["time"] == pytest.approx(t_stop, abs=1e-7)
+    assert res.t[-1] <= t_stop < res.t[-1] + 0.01
+    assert [ev["name"] for ev in res.events] == ["half_way"]
