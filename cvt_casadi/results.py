@@ -145,6 +145,7 @@ class SimResult:
             ax.set_ylabel(f"[{', '.join(units)}]")
             ax.legend(loc="best", fontsize="small")
             ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", useOffset=False)
         axes[-1].set_xlabel("time [s]")
         fig.suptitle(title or self.model_name)
         fig.tight_layout()

@@ -9,6 +9,8 @@ load torque on the secondary shaft ``T_out`` [N m].
   Bonsen et al.): smooth, odd, linear in micro-slip, peak at a ratio-dependent slip, a
   plateau in macro-slip, written as a magic formula ``D sin(C atan(B nu))``.
 * Torque capacity ``T_p,max = 2 mu F_s R_p / cos(beta)``; torque ratio ``tau = T_p / T_p,max``.
+  ``mu`` is the rated friction coefficient used for clamping (DESIGN.md: about 0.09); the
+  traction curve's peak may lie slightly above it, so ``tau`` can exceed 1 near gross slip.
 * Shaft dynamics ``J_p dw_p/dt = T_in - T_p``, ``J_s dw_s/dt = i T_p - T_out`` (seed 001 eqs.
   36-40, seed 004 eq. 5 without the lumped efficiency: the belt loss is the slip power
   ``P_slip = T_p (w_p - i w_s) = T_p w_p nu``).
@@ -216,23 +218,27 @@ def variator_model(params: VariatorParams, *, symbolic: tuple[str, ...] = (),
     b.ode("secondary_speed", (ratio * t_p - t_out) / p.secondary_inertia)
 
     b.output("slip", nu, "-", nominal=0.01, description="nu = 1 - i w_s / w_p")
-    b.output("traction_coefficient", lam, "-", nominal=0.1)
+    b.output("traction_coefficient", lam, "-", nominal=0.1,
+             description="lambda = T_p cos(beta) / (2 F_s R_p)")
     b.output("primary_radius", r_p, "m", nominal=0.05)
     b.output("secondary_radius", r_s, "m", nominal=0.05)
     b.output("primary_torque", t_p, "N m", nominal=TORQUE_NOMINAL,
              description="belt torque on the primary pulley")
     b.output("secondary_torque", ratio * t_p, "N m", nominal=TORQUE_NOMINAL,
              description="belt torque on the secondary pulley")
-    b.output("torque_capacity", t_max, "N m", nominal=TORQUE_NOMINAL)
+    b.output("torque_capacity", t_max, "N m", nominal=TORQUE_NOMINAL,
+             description="2 mu F_s R_p / cos(beta)")
     b.output("torque_ratio", tau, "-", description="T_p / T_p,max")
-    b.output("thrust_ratio", thrust_ratio(ratio, tau, p), "-")
+    b.output("thrust_ratio", thrust_ratio(ratio, tau, p), "-",
+             description="kappa: F_p / F_s that holds the ratio")
     b.output("equilibrium_primary_force", thrust_ratio(ratio, tau, p) * f_s, "N",
              nominal=FORCE_NOMINAL, description="kappa F_s: primary force holding the ratio")
-    b.output("shift_rate", rate, "1/s")
-    b.output("input_power", t_in * w_p, "W", nominal=3e4)
-    b.output("output_power", t_out * w_s, "W", nominal=3e4)
+    b.output("shift_rate", rate, "1/s", description="d(ratio)/dt")
+    b.output("input_power", t_in * w_p, "W", nominal=3e4, description="T_in w_p")
+    b.output("output_power", t_out * w_s, "W", nominal=3e4, description="T_out w_s")
     b.output("slip_power", t_p * (w_p - ratio * w_s), "W", nominal=3e2,
              description="belt slip loss T_p (w_p - i w_s)")
     b.output("kinetic_energy", 0.5 * p.primary_inertia * w_p**2
-             + 0.5 * p.secondary_inertia * w_s**2, "J", nominal=1e3)
+             + 0.5 * p.secondary_inertia * w_s**2, "J", nominal=1e3,
+             description="rotational energy of both shafts")
     return b.build()
