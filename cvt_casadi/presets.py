@@ -109,6 +109,21 @@ def passenger_car(**variator_changes: float) -> PassengerCar:
     )
 
 
+def push_belt_transient() -> Bhate2009:
+    """The thesis geometry and run with a typical push-belt friction pair.
+
+    **Assumption:** mu = 0.09 between elements and pulley and between band and elements,
+    beta = 11 deg (DESIGN.md section 4), which keeps the wedge far from self-locking
+    (``sin(beta) - mu cos(beta) = 0.10`` instead of the thesis' 0.017); everything else as
+    :func:`bhate2009`.
+    """
+    base = bhate2009()
+    variator = base.variator.replace(band_friction_coefficient=0.09,
+                                     pulley_friction_coefficient=0.09,
+                                     sheave_half_angle=math.radians(11.0))
+    return Bhate2009(variator=variator, case=base.case)
+
+
 def bhate2009() -> Bhate2009:
     """Seed 000's transient variator and its default run (Fig. 12 / init.m, Appendix B).
 
@@ -130,6 +145,11 @@ def bhate2009() -> Bhate2009:
             sheave_half_angle=math.pi / 12,
             min_radius=0.0127,
             max_radius=0.1651,
+            # assumptions (the thesis neglects sheave dynamics and band offset):
+            sheave_mass=1.5,  # movable sheave with piston, typical passenger-car size [kg]
+            sheave_damping=3e5,  # oil flow + seals; bounds the radial speed to ~0.2 m/s
+            actuator_time_constant=0.01,  # hydraulic force build-up [s]
+            band_offset=1e-3,  # band pack sits ~1 mm above the element pitch line [m]
         ),
         case=TransientCase(
             primary_radius=0.0508,

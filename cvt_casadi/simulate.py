@@ -494,16 +494,27 @@ def _failure(model: Model, plan: _Plan, solver: str, opts: dict, message: str,
     ``i_start``.  Inside the failing interval the furthest reachable time is located by
     bisection (to 1e-6 of the interval).
     """
-    sym = cs.SX if model.symbol_type == "SX" else cs.MX
-    h = sym.sym("h")
-    step = cs.integrator(f"{model.name}_step", solver, _scaled_dae(model, h), 0.0, 1.0, opts)
     x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
     nk = plan.knots.size
+    if model.events:
+        log = _EventLog(model)
 
-    def advance(k: int, dt: float):
-        p_all = np.concatenate([plan.p, plan.controls[:, k + 1], [plan.knots[k], dt]])
-        sol = step(x0=X[:, k] / x_nom, z0=Z[:, k] / z_nom, p=p_all)
-        return np.array(sol["xf"]).ravel() * x_nom, np.array(sol["zf"]).ravel() * z_nom
+        def advance(k: int, dt: float):
+            grid = np.array([plan.knots[k], plan.knots[k] + dt])
+            integ = _integrator(model, solver, grid, opts, log)
+            sol = integ(x0=np.append(X[:, k] / x_nom, 0.0), z0=Z[:, k] / z_nom, p=plan.p,
+                        u=np.repeat(plan.controls[:, k + 1:k + 2], 2, axis=1))
+            xf = np.array(sol["xf"]).reshape(-1, 2)[:model.nx, -1]
+            return xf * x_nom, np.array(sol["zf"]).reshape(-1, 2)[:, -1] * z_nom
+    else:
+        sym = cs.SX if model.symbol_type == "SX" else cs.MX
+        step = cs.integrator(f"{model.name}_step", solver,
+                             _scaled_dae(model, sym.sym("h")), 0.0, 1.0, opts)
+
+        def advance(k: int, dt: float):
+            p_all = np.concatenate([plan.p, plan.controls[:, k + 1], [plan.knots[k], dt]])
+            sol = step(x0=X[:, k] / x_nom, z0=Z[:, k] / z_nom, p=p_all)
+            return np.array(sol["xf"]).ravel() * x_nom, np.array(sol["zf"]).ravel() * z_nom
 
     k_fail, reached, state_fail = nk - 1, plan.knots[-1], X[:, -1]
     for k in range(i_start, nk - 1):

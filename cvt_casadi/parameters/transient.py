@@ -23,12 +23,45 @@ class TransientVariatorParams(Parameters):
     sheave_half_angle: float = quantity("rad", low=0.0, high=0.8, description="beta")
     min_radius: float = quantity("m", low=0.0, description="r_min of both pulleys")
     max_radius: float = quantity("m", low=0.0, description="r_max of both pulleys")
+    sheave_mass: float = quantity("kg", low=0.0, description="movable sheave (with piston) mass")
+    sheave_damping: float = quantity("N s/m", low=0.0, low_inclusive=True,
+                                     description="equivalent viscous resistance of sheave "
+                                                 "and actuator (oil flow, seals)")
+    actuator_time_constant: float = quantity("s", low=0.0,
+                                             description="first-order lag of axial force")
+    band_offset: float = quantity("m", low=0.0, high=0.01, low_inclusive=True,
+                                  description="band pack radius above the element pitch line")
+    lower_limit_factor: float = quantity("-", low=1.0, high=2.0, low_inclusive=True,
+                                         default=1.1,
+                                         description="forced steady state at this x r_min")
+    upper_limit_factor: float = quantity("-", low=0.5, high=1.0, default=0.9,
+                                         description="forced steady state at this x r_max")
+    sliding_speed_width: float = quantity("m/s", low=0.0, high=1.0, default=1e-3,
+                                          description="stick/slip regularisation of "
+                                                      "belt-pulley sliding")
+    band_sliding_width: float = quantity("m/s", low=0.0, high=1.0, default=1e-3,
+                                         description="regularisation of band-element sliding")
+    force_floor_width: float = quantity("N", low=0.0, high=1e3, default=10.0,
+                                        description="width of the T, Q >= 0 floors")
+    self_locking_margin: float = quantity("-", low=0.0, high=0.5, default=1e-3,
+                                          description="guard: lambda_2 must stay above this")
 
     def _check_relations(self) -> None:
         if not self.min_radius < self.max_radius < self.center_distance:
             raise ValueError(
                 f"TransientVariatorParams: need min_radius < max_radius < center_distance; "
                 f"got {self.min_radius} m, {self.max_radius} m, {self.center_distance} m")
+        if self.lower_limit_factor * self.min_radius >= self.upper_limit_factor * self.max_radius:
+            raise ValueError("TransientVariatorParams: the forced-steady-state band "
+                             "[lower_limit_factor r_min, upper_limit_factor r_max] is empty")
+
+    @property
+    def wedge_margin(self) -> float:
+        """``sin(beta) - mu_b cos(beta)``: the wedge self-locks when this is <= 0."""
+        import math
+
+        return (math.sin(self.sheave_half_angle)
+                - self.pulley_friction_coefficient * math.cos(self.sheave_half_angle))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,493 @@
+"""Transient belt-element variator of seed 000 (Bhate 2009, after Srivastava & Haque), repaired.
+
+The seed's physics is kept: per pulley ``j`` (1 = driver, 2 = driven) the belt radius ``r_j``,
+pulley speed ``w_j``, slip parameter ``v_j`` (belt angular speed / pulley speed), the tracked
+element's angle ``theta_j`` on the wrap, band tension ``T_j`` and element compression ``Q_j``,
+integrated along the element path (``dT/dt = dT/dtheta * theta_dot``); the sliding angle
+``psi_j`` of the sliding velocity ``(r_dot, r w (v - 1))``, the slope angle
+``phi_j = atan(r_dot / (r v w))``, the sliding-plane sheave angle
+``beta_s = atan(tan(beta) cos(psi))``, the coefficients ``lambda_j1``, ``lambda_j2``, the normal
+force per radian ``dN_j`` and the band-element normal force ``dF_j`` (seed 000, chapter 2,
+eqs. 1-15, and the MATLAB code of Appendix B: ``transt.m``).
+
+What is repaired (see the transient-model issue; each point is marked ``REPAIR`` below):
+
+1. The radial balance is Newton's radial law *with* the radial acceleration: the belt's radial
+   speed is a state, ``m r r_ddot = -f`` with
+   ``f = T - Q - 2 dN lambda_2 - m (V^2 + r_dot^2)``, ``m = rho_b + rho_e``; no root-find per
+   step.  The other radius follows from constant belt length, ``r1_dot = -r2_dot alpha2 /
+   alpha1`` (seed 000 eq. 6).
+2. The axial force acts through the movable sheave: mass ``M_s``, an equivalent viscous
+   resistance ``c_s`` (oil flow and seals) and a first-order actuator lag.  The sheave stroke
+   ``x = 2 tan(beta) (r - r_min)`` ties sheave and belt, so the sheave's inertia adds to the
+   belt's and ``c_s`` bounds the shift speed.
+3. Entry continuity, the thesis' own hypothesis (chapter 2): when the element leaves a wrap the
+   next one enters with the band tension and element compression of the element leaving the
+   other pulley at that instant (extrapolated along that wrap with the current gradient),
+   instead of the code's cumulative reset ``T1 += dT2 alpha2``.
+4. The band-element friction direction comes from the relative band/element speed: the band
+   pack runs at one speed, ``band_offset`` above the element pitch line, so it slides on the
+   saddles in opposite directions on the two pulleys (this reproduces the code's
+   ``sign(r2 - r1)`` rule where the belt speeds are equal, and vanishes at ratio 1).
+5. Coulomb stick/slip is regularised: the friction direction cosines are
+   ``(r_dot, s) / sqrt(r_dot^2 + s^2 + eps^2)`` with ``eps = sliding_speed_width``;
+   ``tanh(Delta / band_sliding_width)`` for the band.  ``T, Q >= 0`` are smooth floors of
+   width ``force_floor_width`` (the code's saturation at 10 N).
+6. Guards with clear status: terminal events for loss of transmission (a pulley speed or slip
+   parameter reaching zero, the code's loop condition) and for self-locking
+   (``lambda_2`` below ``self_locking_margin``); the radius limits
+   (``1.1 r_min``, ``0.9 r_max``) start the forced steady state (radii frozen) by an event.
+
+Modes: ``"driven_force"`` (chapter 4, the appendix code: ``Fz2``, ``T_in``, ``T_load`` given,
+``Fz1`` computed from the driver's quasi-static radial balance), ``"driver_speed"`` (chapter
+3: ``w1`` prescribed, the driver torque balance is algebraic and gives ``dN1``; both axial
+forces are outputs) and ``"forces"`` (both axial forces are inputs; the two radial balances
+are coupled by the belt-length constraint force).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as cs
+
+from .. import geometry
+from .._math import backend, smooth_abs, smooth_step
+from ..model import Model, ModelBuilder
+from ..parameters import TransientCase, TransientVariatorParams
+
+MODES = ("driven_force", "driver_speed", "forces")
+SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |r_dot| above this counts as "shift" in the phase output
+_RATE_WIDTH = 1.0  # N/s: smoothing of the sign of T/Q rates in the floors
+_INITIAL_ELEMENT_ANGLE = 1e-3  # rad, as the thesis' theta(1) = 1e-3
+
+
+@dataclass
+class PulleyState:
+    """Kinematic and contact quantities of one pulley (all floats or all CasADi)."""
+
+    belt_speed: Any
+    sliding_speed_tangential: Any
+    cos_psi: Any
+    sin_psi: Any
+    psi: Any
+    phi: Any
+    beta_s: Any
+    lambda_1: Any
+    lambda_2: Any
+    axial_factor: Any
+
+
+def pulley_state(radius: Any, radial_speed: Any, slip_parameter: Any, speed: Any,
+                 params: TransientVariatorParams) -> PulleyState:
+    """Sliding geometry and the coefficients ``lambda_1``, ``lambda_2`` of one pulley.
+
+    Seed 000 ``transt.m``: ``psi = myangle(r_dot, r w (v - 1))``,
+    ``phi = atan(r_dot / (r v w))``, ``beta_s = atan(tan(beta) cos(psi))``,
+    ``lambda_1 = sin(beta) sin(phi) - mu_b cos(beta_s) sin(phi + psi)``,
+    ``lambda_2 = sin(beta) cos(phi) - mu_b cos(beta_s) cos(phi + psi)``; the axial factor
+    ``cos(beta) + mu_b sin(beta_s)`` of eq. 12.  REPAIR 5: the direction cosines of the
+    sliding velocity are regularised with ``sliding_speed_width``.
+    """
+    m = backend(radius, radial_speed, slip_parameter, speed)
+    beta, mu = params.sheave_half_angle, params.pulley_friction_coefficient
+    belt_speed = radius * slip_parameter * speed
+    tangential = radius * speed * (slip_parameter - 1.0)
+    norm = m.sqrt(radial_speed**2 + tangential**2 + params.sliding_speed_width**2)
+    cos_psi, sin_psi = radial_speed / norm, tangential / norm
+    psi = m.atan2(tangential, radial_speed)
+    phi = m.atan(radial_speed / belt_speed)
+    beta_s = m.atan(math.tan(beta) * cos_psi)
+    sin_phi_psi = m.sin(phi) * cos_psi + m.cos(phi) * sin_psi
+    cos_phi_psi = m.cos(phi) * cos_psi - m.sin(phi) * sin_psi
+    lambda_1 = math.sin(beta) * m.sin(phi) - mu * m.cos(beta_s) * sin_phi_psi
+    lambda_2 = math.sin(beta) * m.cos(phi) - mu * m.cos(beta_s) * cos_phi_psi
+    axial = math.cos(beta) + mu * m.sin(beta_s)
+    return PulleyState(belt_speed, tangential, cos_psi, sin_psi, psi, phi, beta_s, lambda_1,
+                       lambda_2, axial)
+
+
+def radial_residual(tension: Any, compression: Any, normal_force: Any, state: PulleyState,
+                    radial_speed: Any, params: TransientVariatorParams) -> Any:
+    """Radial force balance per radian without the radial acceleration, ``f`` [N].
+
+    ``f = T - Q - 2 dN lambda_2 - (rho_b + rho_e)((r v w)^2 + r_dot^2)`` (seed 000 ``r2dot.m``
+    and the ``dN1`` line of ``transt.m``).  The belt accelerates radially by ``-f / (m r)``.
+    """
+    m_belt = params.band_mass_per_length + params.element_mass_per_length
+    return (tension - compression - 2.0 * normal_force * state.lambda_2
+            - m_belt * (state.belt_speed**2 + radial_speed**2))
+
+
+def friction_torque(radius: Any, wrap: Any, normal_force: Any, state: PulleyState,
+                    params: TransientVariatorParams) -> Any:
+    """Belt friction torque on a pulley ``2 mu_b r alpha cos(beta_s) sin(psi) dN`` [N m].
+
+    Seed 000 eq. 13 (``w1dot``/``w2dot`` lines of ``transt.m``), uniform pressure on the wrap.
+    """
+    m = backend(radius, normal_force)
+    return (2.0 * params.pulley_friction_coefficient * radius * wrap * m.cos(state.beta_s)
+            * state.sin_psi * normal_force)
+
+
+def band_element_force(compression: Any, normal_force: Any, state: PulleyState,
+                       radial_speed: Any, params: TransientVariatorParams) -> Any:
+    """Normal force per radian between band pack and elements ``dF`` [N] (``transt.m``)."""
+    return (params.element_mass_per_length * (state.belt_speed**2 + radial_speed**2)
+            + 2.0 * normal_force * state.lambda_2 + compression)
+
+
+def band_sliding_directions(belt_speed_1: Any, belt_speed_2: Any, r1: Any, r2: Any,
+                            params: TransientVariatorParams) -> tuple[Any, Any]:
+    """Regularised direction of the band's sliding on the element saddles, per pulley.
+
+    REPAIR 4: the saddle speed on pulley ``j`` is ``V_j (1 + delta / r_j)``; the band runs at
+    the mean saddle speed; ``tanh((V_band - saddle_j) / band_sliding_width)``.
+    """
+    m = backend(belt_speed_1, r1)
+    delta, width = params.band_offset, params.band_sliding_width
+    saddle_1 = belt_speed_1 * (1.0 + delta / r1)
+    saddle_2 = belt_speed_2 * (1.0 + delta / r2)
+    band = 0.5 * (saddle_1 + saddle_2)
+    return m.tanh((band - saddle_1) / width), m.tanh((band - saddle_2) / width)
+
+
+def wrap_gradients(normal_force: Any, state: PulleyState, band_force: Any, direction: Any,
+                   params: TransientVariatorParams) -> tuple[Any, Any]:
+    """``dT/dtheta`` and ``dQ/dtheta`` along the wrap [N/rad] (seed 000 ``transt.m``).
+
+    ``dT/dtheta = mu_a |dF| d``, ``dQ/dtheta = -2 dN lambda_1 - mu_a |dF| d`` with ``d`` the
+    band sliding direction (REPAIR 4).
+    """
+    friction = params.band_friction_coefficient * smooth_abs(band_force, 1.0) * direction
+    return friction, -2.0 * normal_force * state.lambda_1 - friction
+
+
+def _floored_rate(rate: Any, value: Any, params: TransientVariatorParams) -> Any:
+    """A rate that cannot drive ``value`` below zero (smooth floor, REPAIR 5)."""
+    m = backend(rate, value)
+    up = smooth_step(rate, _RATE_WIDTH)
+    return rate * (up + (1.0 - up) * m.tanh(m.fmax(value, 0.0) / params.force_floor_width))
+
+
+def _check_inputs(params: TransientVariatorParams, case: TransientCase, mode: str) -> None:
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r} is not allowed: must be one of {list(MODES)}")
+    if params.wedge_margin <= params.self_locking_margin:
+        raise ValueError(
+            f"sheave_half_angle = {params.sheave_half_angle:.4g} rad with "
+            f"pulley_friction_coefficient = {params.pulley_friction_coefficient:.4g} "
+            f"self-locks: sin(beta) - mu cos(beta) = {params.wedge_margin:.3g} must be > "
+            f"self_locking_margin = {params.self_locking_margin:g}")
+    lo = params.lower_limit_factor * params.min_radius
+    hi = params.upper_limit_factor * params.max_radius
+    for name in ("primary_radius", "secondary_radius"):
+        value = getattr(case, name)
+        if not lo < value < hi:
+            raise ValueError(
+                f"TransientCase.{name} = {value!r} m is out of range: must lie inside the "
+                f"forced-steady-state limits ({lo:.6g} m, {hi:.6g} m) = "
+                f"({params.lower_limit_factor:g} r_min, {params.upper_limit_factor:g} r_max)")
+    geometry.belt_length(case.primary_radius, case.secondary_radius, params.center_distance)
+
+
+def initial_band_tension(params: TransientVariatorParams, case: TransientCase) -> float:
+    """Driven band tension at t = 0 from the driven radial balance (seed 000 ``main.m``).
+
+    ``T2 = Q2 + 2 lambda_22 dN2 + m ((r2 v2 w2)^2 + r2_dot^2)`` with
+    ``dN2 = Fz2 / (alpha2 (cos(beta) + mu_b sin(beta_s2)))``.
+    """
+    r1, r2 = case.primary_radius, case.secondary_radius
+    _, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)
+    state = pulley_state(r2, case.secondary_radial_velocity, case.slip_parameter,
+                         case.secondary_speed, params)
+    normal = case.driven_axial_force / (alpha2 * state.axial_factor)
+    return float(-radial_residual(0.0, case.secondary_compression, normal, state,
+                                  case.secondary_radial_velocity, params))
+
+
+def transient_variator_model(params: TransientVariatorParams, case: TransientCase,
+                             mode: str = "driven_force", *, name: str | None = None,
+                             symbol_type: str = "SX") -> Model:
+    """Build the transient belt-element variator as a :class:`~cvt_casadi.model.Model`.
+
+    Parameters
+    ----------
+    params : TransientVariatorParams
+        Geometry, materials, sheave and regularisation data.
+    case : TransientCase
+        Initial conditions and the default loading (inputs keep these as defaults).
+    mode : {"driven_force", "driver_speed", "forces"}
+        Which quantities are prescribed (see the module docstring).
+    name : str, optional
+        Model name (default ``"transient_variator_<mode>"``).
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+
+    Returns
+    -------
+    Model
+        With zero-crossing events for the wrap exits, the radius limits and the guards.
+
+    Raises
+    ------
+    ValueError
+        Unknown mode, a self-locking wedge, or initial radii outside the limits.
+    """
+    _check_inputs(params, case, mode)
+    p = params
+    a, beta = p.center_distance, p.sheave_half_angle
+    m_belt = p.band_mass_per_length + p.element_mass_per_length
+    stroke = 2.0 * math.tan(beta)  # sheave stroke per unit radius change
+    b = ModelBuilder(name or f"transient_variator_{mode}", symbol_type)
+
+    r1_0, r2_0 = case.primary_radius, case.secondary_radius
+    w2_0 = case.secondary_speed
+    w1_0 = case.driver_speed if mode == "driver_speed" else r2_0 * w2_0 / r1_0
+    t2_0 = initial_band_tension(p, case)
+    q2_0 = case.secondary_compression
+    alpha1_0, alpha2_0 = geometry.wrap_angles(r1_0, r2_0, a)
+    r2dot_0 = case.secondary_radial_velocity
+    r1dot_0 = -r2dot_0 * alpha2_0 / alpha1_0
+
+    # -- states ---------------------------------------------------------------------------
+    r1 = b.state("driver_radius", "m", nominal=0.05, start=r1_0, description="r1")
+    r2 = b.state("driven_radius", "m", nominal=0.05, start=r2_0, description="r2")
+    m = backend(r1)  # CasADi elementary functions
+    if mode == "driver_speed":
+        r1dot = b.state("driver_radial_speed", "m/s", nominal=0.1, start=r1dot_0,
+                        description="r1_dot (belt radial inertia, REPAIR 1)")
+    else:
+        r2dot = b.state("driven_radial_speed", "m/s", nominal=0.1, start=r2dot_0,
+                        description="r2_dot (belt radial inertia, REPAIR 1)")
+    if mode != "driver_speed":
+        w1 = b.state("driver_speed", "rad/s", nominal=300.0, start=w1_0, description="w1")
+    w2 = b.state("driven_speed", "rad/s", nominal=300.0, start=w2_0, description="w2")
+    v1 = b.state("driver_slip_parameter", "-", start=case.slip_parameter, description="v1")
+    v2 = b.state("driven_slip_parameter", "-", start=case.slip_parameter, description="v2")
+    th1 = b.state("driver_element_angle", "rad", start=_INITIAL_ELEMENT_ANGLE,
+                  description="theta1 of the tracked element")
+    th2 = b.state("driven_element_angle", "rad", start=_INITIAL_ELEMENT_ANGLE,
+                  description="theta2 of the tracked element")
+    t1 = b.state("driver_band_tension", "N", nominal=1e4, start=case.tension_ratio * t2_0,
+                 description="T1")
+    q1 = b.state("driver_element_compression", "N", nominal=1e4,
+                 start=case.compression_ratio * q2_0, description="Q1")
+    t2 = b.state("driven_band_tension", "N", nominal=1e4, start=t2_0, description="T2")
+    q2 = b.state("driven_element_compression", "N", nominal=1e4, start=q2_0,
+                 description="Q2")
+    locked = b.state("forced_steady_state", "-", start=0.0,
+                     description="1 after a radius limit: radii frozen")
+
+    # -- inputs ---------------------------------------------------------------------------
+    t_in = b.input("input_torque", "N m", nominal=100.0, default=case.input_torque,
+                   description="T_in on the driver pulley")
+    t_load = b.input("load_torque", "N m", nominal=100.0, default=case.load_torque,
+                     description="T_load on the driven pulley")
+    force_bounds = (0.0, 1e7)
+    actuators = {}
+    if mode in ("driven_force", "forces"):
+        actuators[2] = b.input("driven_axial_force_command", "N", nominal=1e4,
+                               default=case.driven_axial_force, bounds=force_bounds,
+                               description="Fz2 commanded")
+    if mode == "forces":
+        fz1_0 = _holding_driver_force(p, case, t2_0)
+        actuators[1] = b.input("driver_axial_force_command", "N", nominal=1e4,
+                               default=fz1_0, bounds=force_bounds,
+                               description="Fz1 commanded")
+    if mode == "driver_speed":
+        w1 = b.input("driver_speed", "rad/s", nominal=300.0, default=w1_0,
+                     bounds=(0.0, 2e3), description="w1 prescribed")
+    forces = {}
+    for j, command in actuators.items():
+        start = case.driven_axial_force if j == 2 else fz1_0
+        forces[j] = b.state(f"{'driven' if j == 2 else 'driver'}_axial_force", "N",
+                            nominal=1e4, start=start, description=f"Fz{j} at the sheave")
+        b.ode(f"{'driven' if j == 2 else 'driver'}_axial_force",
+              (command - forces[j]) / p.actuator_time_constant)
+
+    # -- geometry and kinematics ------------------------------------------------------------
+    alpha1, alpha2 = geometry.wrap_angles(r1, r2, a)
+    d = r2 - r1
+    root = m.sqrt(a * a - d * d)
+    free = 1.0 - locked
+    if mode == "driver_speed":
+        ratio_rate = alpha1 / alpha2  # r2_dot = -ratio_rate r1_dot
+        r2dot = -ratio_rate * r1dot
+    else:
+        ratio_rate = alpha2 / alpha1  # r1_dot = -ratio_rate r2_dot
+        r1dot = -ratio_rate * r2dot
+    phi_dot = (r2dot - r1dot) / root  # d/dt asin(d/a)
+    s1 = pulley_state(r1, r1dot, v1, w1, p)
+    s2 = pulley_state(r2, r2dot, v2, w2, p)
+
+    # -- radial dynamics and normal forces (REPAIR 1, 2) --------------------------------------
+    c_s, m_s = p.sheave_damping, p.sheave_mass
+    if mode == "driven_force":
+        # driver in quasi-static radial balance: f1(dN1) = 0 (seed 000 transt.m, dN1 line)
+        dn1 = radial_residual(t1, q1, 0.0, s1, r1dot, p) / (2.0 * s1.lambda_2)
+        k2 = 2.0 * s2.lambda_2 / (alpha2 * s2.axial_factor)
+        rhs = (-radial_residual(t2, q2, 0.0, s2, r2dot, p)
+               + k2 * (forces[2] - c_s * stroke * r2dot))
+        r2ddot = free * rhs / (m_belt * r2 + k2 * m_s * stroke)
+        dn2 = (forces[2] - m_s * stroke * r2ddot - c_s * stroke * r2dot) / (
+            alpha2 * s2.axial_factor)
+        g_dot = 4.0 * math.pi * phi_dot / alpha1**2
+        r1ddot = -ratio_rate * r2ddot - g_dot * r2dot
+        b.ode("driven_radial_speed", r2ddot)
+    elif mode == "forces":
+        g_dot = 4.0 * math.pi * phi_dot / alpha1**2
+        e1 = m_s * stroke * ratio_rate / (alpha1 * s1.axial_factor)
+        e2 = m_s * stroke / (alpha2 * s2.axial_factor)
+        n1 = (forces[1] - c_s * stroke * r1dot + m_s * stroke * g_dot * r2dot) / (
+            alpha1 * s1.axial_factor)
+        n2 = (forces[2] - c_s * stroke * r2dot) / (alpha2 * s2.axial_factor)
+        p1 = radial_residual(t1, q1, 0.0, s1, r1dot, p)
+        p2 = radial_residual(t2, q2, 0.0, s2, r2dot, p)
+        num = (p2 - 2.0 * s2.lambda_2 * n2 - p1 + 2.0 * s1.lambda_2 * n1
+               + m_belt * r1 * g_dot * r2dot)
+        den = (m_belt * r1 * ratio_rate + m_belt * r2 + 2.0 * s1.lambda_2 * e1
+               + 2.0 * s2.lambda_2 * e2)
+        r2ddot = -free * num / den
+        dn1 = n1 + e1 * r2ddot
+        dn2 = n2 - e2 * r2ddot
+        r1ddot = -ratio_rate * r2ddot - g_dot * r2dot
+        b.ode("driven_radial_speed", r2ddot)
+    else:  # driver_speed: dN1 from the driver torque balance with w1 prescribed
+        torque_per_dn1 = friction_torque(r1, alpha1, 1.0, s1, p)
+        dn1 = -t_in / torque_per_dn1
+        r1ddot = -free * radial_residual(t1, q1, dn1, s1, r1dot, p) / (m_belt * r1)
+        dn2 = radial_residual(t2, q2, 0.0, s2, r2dot, p) / (2.0 * s2.lambda_2)
+        h_dot = -4.0 * math.pi * phi_dot / alpha2**2
+        r2ddot = -ratio_rate * r1ddot - h_dot * r1dot
+        b.ode("driver_radial_speed", r1ddot)
+    fz1 = alpha1 * s1.axial_factor * dn1 + m_s * stroke * r1ddot + c_s * stroke * r1dot
+    fz2 = alpha2 * s2.axial_factor * dn2 + m_s * stroke * r2ddot + c_s * stroke * r2dot
+
+    b.ode("driver_radius", free * r1dot)
+    b.ode("driven_radius", free * r2dot)
+    b.ode("forced_steady_state", 0.0 * locked)
+
+    # -- pulley speeds and slip parameters (seed 000 eqs. 13, 14) ------------------------------
+    tau1 = friction_torque(r1, alpha1, dn1, s1, p)
+    tau2 = friction_torque(r2, alpha2, dn2, s2, p)
+    w2dot = (-t_load + tau2) / p.secondary_inertia
+    if mode == "driver_speed":
+        w1dot = 0.0 * w1  # prescribed speed (its own acceleration is neglected)
+    else:
+        w1dot = (t_in + tau1) / p.primary_inertia
+        b.ode("driver_speed", w1dot)
+    b.ode("driven_speed", w2dot)
+    v1dot = -(r1dot * v1 * w1 + r1 * v1 * w1dot) / (r1 * w1)
+    v2dot = -(r2dot * v2 * w2 + r2 * v2 * w2dot) / (r2 * w2)
+    b.ode("driver_slip_parameter", v1dot)
+    b.ode("driven_slip_parameter", v2dot)
+
+    # -- element path: angle, tension, compression ---------------------------------------------
+    th1dot, th2dot = v1 * w1, v2 * w2
+    b.ode("driver_element_angle", th1dot)
+    b.ode("driven_element_angle", th2dot)
+    dir1, dir2 = band_sliding_directions(s1.belt_speed, s2.belt_speed, r1, r2, p)
+    df1 = band_element_force(q1, dn1, s1, r1dot, p)
+    df2 = band_element_force(q2, dn2, s2, r2dot, p)
+    dt1, dq1 = wrap_gradients(dn1, s1, df1, dir1, p)
+    dt2, dq2 = wrap_gradients(dn2, s2, df2, dir2, p)
+    b.ode("driver_band_tension", _floored_rate(dt1 * th1dot, t1, p))
+    b.ode("driver_element_compression", _floored_rate(dq1 * th1dot, q1, p))
+    b.ode("driven_band_tension", _floored_rate(dt2 * th2dot, t2, p))
+    b.ode("driven_element_compression", _floored_rate(dq2 * th2dot, q2, p))
+
+    # -- events: wrap exits with entry continuity (REPAIR 3), limits, guards (REPAIR 6) -------
+    def entry(value, gradient, wrap, angle):
+        return m.fmax(value + gradient * (wrap - angle), 0.0)
+
+    b.event("driver_exit", alpha1 - th1,
+            {"driver_element_angle": 0.0 * th1,
+             "driver_band_tension": entry(t2, dt2, alpha2, th2),
+             "driver_element_compression": entry(q2, dq2, alpha2, th2)},
+            description="element leaves the driver wrap at Q; the next enters at P with the "
+                        "values at S")
+    b.event("driven_exit", alpha2 - th2,
+            {"driven_element_angle": 0.0 * th2,
+             "driven_band_tension": entry(t1, dt1, alpha1, th1),
+             "driven_element_compression": entry(q1, dq1, alpha1, th1)},
+            description="element leaves the driven wrap at S; the next enters at R with the "
+                        "values at Q")
+    radial_state = "driver_radial_speed" if mode == "driver_speed" else "driven_radial_speed"
+    lock = {"forced_steady_state": 1.0 + 0.0 * locked, radial_state: 0.0 * r1}
+    lo = p.lower_limit_factor * p.min_radius
+    hi = p.upper_limit_factor * p.max_radius
+    for label, radius in (("driver", r1), ("driven", r2)):
+        b.event(f"{label}_radius_min", radius - lo + locked, lock,
+                description=f"{label} radius reaches {p.lower_limit_factor:g} r_min")
+        b.event(f"{label}_radius_max", hi - radius + locked, lock,
+                description=f"{label} radius reaches {p.upper_limit_factor:g} r_max")
+    guards = {"driven_speed_zero": w2, "driver_slip_parameter_zero": v1,
+              "driven_slip_parameter_zero": v2,
+              "driver_self_locking": s1.lambda_2 - p.self_locking_margin,
+              "driven_self_locking": s2.lambda_2 - p.self_locking_margin}
+    if mode != "driver_speed":
+        guards["driver_speed_zero"] = w1
+    for label, indicator in guards.items():
+        b.event(label, indicator, terminal=True, description="guard: transmission lost"
+                if "zero" in label else "guard: wedge self-locking")
+
+    # -- outputs -------------------------------------------------------------------------------
+    if mode == "driver_speed":
+        b.output("driven_radial_speed", r2dot, "m/s", nominal=0.1)
+    else:
+        b.output("driver_radial_speed", r1dot, "m/s", nominal=0.1)
+    b.output("geometric_ratio", r2 / r1, "-", description="G = r2 / r1")
+    b.output("speed_ratio", w1 / w2, "-", description="w1 / w2")
+    b.output("driver_wrap_angle", alpha1, "rad")
+    b.output("driven_wrap_angle", alpha2, "rad")
+    b.output("belt_length", geometry.belt_length(r1, r2, a), "m", nominal=1.0)
+    b.output("driver_belt_speed", s1.belt_speed, "m/s", nominal=10.0, description="r1 v1 w1")
+    b.output("driven_belt_speed", s2.belt_speed, "m/s", nominal=10.0, description="r2 v2 w2")
+    b.output("driver_axial_force_out", fz1, "N", nominal=1e4,
+             description="Fz1 on the driver sheave (computed or applied)")
+    b.output("driven_axial_force_out", fz2, "N", nominal=1e4,
+             description="Fz2 on the driven sheave (computed or applied)")
+    b.output("driver_normal_force", dn1, "N", nominal=1e4, description="dN1 per radian")
+    b.output("driven_normal_force", dn2, "N", nominal=1e4, description="dN2 per radian")
+    b.output("driver_sliding_angle", cs.fmod(s1.psi + 2.0 * math.pi, 2.0 * math.pi), "rad",
+             description="psi1 in [0, 2 pi)")
+    b.output("driven_sliding_angle", cs.fmod(s2.psi + 2.0 * math.pi, 2.0 * math.pi), "rad",
+             description="psi2 in [0, 2 pi)")
+    b.output("driver_slope_angle", s1.phi, "rad")
+    b.output("driven_slope_angle", s2.phi, "rad")
+    b.output("driver_lambda_2", s1.lambda_2, "-")
+    b.output("driven_lambda_2", s2.lambda_2, "-")
+    b.output("driver_friction_torque", tau1, "N m", nominal=100.0)
+    b.output("driven_friction_torque", tau2, "N m", nominal=100.0)
+    b.output("driver_belt_acceleration", v1dot * w1 + v1 * w1dot, "rad/s^2",
+             description="belt angular acceleration d(v1 w1)/dt with inertial coupling")
+    b.output("driven_belt_acceleration", v2dot * w2 + v2 * w2dot, "rad/s^2",
+             description="belt angular acceleration d(v2 w2)/dt with inertial coupling")
+    b.output("driver_belt_acceleration_uncoupled", v1 * w1dot, "rad/s^2",
+             description="v1 dw1/dt: the same without belt-pulley inertial coupling")
+    b.output("driven_belt_acceleration_uncoupled", v2 * w2dot, "rad/s^2",
+             description="v2 dw2/dt: the same without belt-pulley inertial coupling")
+    b.output("driver_tension_gradient", dt1, "N/rad")
+    b.output("driven_tension_gradient", dt2, "N/rad")
+    b.output("driver_compression_gradient", dq1, "N/rad")
+    b.output("driven_compression_gradient", dq2, "N/rad")
+    shifting = cs.fabs(r2dot) > SHIFT_SPEED_THRESHOLD
+    b.output("phase", cs.if_else(locked > 0.5, 2.0, cs.if_else(shifting, 1.0, 0.0)), "-",
+             description="0 lag/stick, 1 shift, 2 forced steady state")
+    return b.build()
+
+
+def _holding_driver_force(params: TransientVariatorParams, case: TransientCase,
+                          t2_0: float) -> float:
+    """Driver axial force at t = 0 from the driver's radial balance (thesis ``main.m``)."""
+    r1, r2 = case.primary_radius, case.secondary_radius
+    alpha1, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)
+    r1dot = -case.secondary_radial_velocity * alpha2 / alpha1
+    w1 = r2 * case.secondary_speed / r1
+    state = pulley_state(r1, r1dot, case.slip_parameter, w1, params)
+    t1, q1 = case.tension_ratio * t2_0, case.compression_ratio * case.secondary_compression
+    dn1 = radial_residual(t1, q1, 0.0, state, r1dot, params) / (2.0 * state.lambda_2)
+    return float(dn1 * alpha1 * state.axial_factor)
