@@ -308,52 +308,130 @@ def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
     if solver == "cvodes" and model.is_dae:
         raise ValueError(f"model '{model.name}' has algebraic variables: use solver='idas'")
     plan = _Plan(model, t, inputs, x0, z0, params)
-    opts = _integrator_options(solver, rtol, atol, max_num_steps, options)
-    x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
-    nk = plan.knots.size
-    X, Z = np.zeros((model.nx, nk)), np.zeros((model.nz, nk))
-    X[:, 0] = plan.x0
-    stats: dict[str, float] = {}
-    log = _EventLog(model) if model.events else None
-    end = nk - 1
-    for i0, i1 in plan.segments:
-        Z[:, i0] = consistent_algebraics(model, X[:, i0], plan.input_values[:, i0], plan.p,
-                                         Z[:, i0] if i0 else plan.z_guess)
-        grid = plan.knots[i0:i1 + 1]
-        integ = _integrator(model, solver, grid, opts, log)
-        # column 0 belongs to the start time (used by IDAS' consistent initialisation):
-        # give it the control of the segment's first interval
-        controls = plan.controls[:, i0:i1 + 1].copy()
-        controls[:, 0] = controls[:, 1]
-        x_start = X[:, i0] / x_nom
-        if log is not None:
-            x_start = np.append(x_start, 0.0)  # the "halted" flag of terminal events
-        try:
-            sol = integ(x0=x_start, z0=Z[:, i0] / z_nom, p=plan.p, u=controls)
-        except RuntimeError as err:
-            if log is not None and log.terminal is not None:
-                end = int(np.searchsorted(plan.knots, log.terminal["time"], "right")) - 1
-                break
-            raise _failure(model, plan, solver, opts, str(err), X, Z, i0) from None
-        n_seg = i1 - i0 + 1
-        xf = np.array(sol["xf"]).reshape(-1, n_seg)[:model.nx]
-        X[:, i0 + 1:i1 + 1] = (xf * x_nom[:, None])[:, 1:]
-        Z[:, i0 + 1:i1 + 1] = _unscale(sol["zf"], z_nom, n_seg)[:, 1:]
-        for key, value in integ.stats().items():
-            if key in ("nsteps", "nfevals", "netfails", "nncfails", "nlinsetups", "njevals"):
-                stats[key] = stats.get(key, 0) + value
-        if log is not None and log.terminal is not None:
-            end = int(np.searchsorted(plan.knots, log.terminal["time"], "right")) - 1
-            break
-    stats["restarts"] = len(plan.segments) - 1
-    result = _assemble(model, plan, X, Z, end + 1, stats)
-    if log is not None:
-        result.events = log.entries
-        if log.terminal is not None:
-            result.status = f"terminated by event '{log.terminal['name']}'"
-            result.termination = log.terminal
+    run = _Run(model, plan, solver, _integrator_options(solver, rtol, atol, max_num_steps,
+                                                        options))
+    end = run.integrate()
+    result = _assemble(model, plan, run.X, run.Z, end + 1, run.stats)
+    if run.log is not None:
+        result.events = run.log.entries
+        if run.log.terminal is not None:
+            name = run.log.terminal["name"]
+            result.status = (f"terminated: a guard went below zero at the reset of event '{name}'"
+                             if run.log.terminal.get("guard_after_reset")
+                             else f"terminated by event '{name}'")
+            result.termination = run.log.terminal
     _raise_if_not_finite(model, plan, result, solver)
     return result
+
+
+class _Run:
+    """One simulation: integrates the plan's grid segment by segment.
+
+    Each stretch without input steps is one multi-point integrator call.  If a call fails,
+    the stretch is split in two at a grid point and each half is integrated on its own (the
+    solver restarts there); this recursion gets through event cascades and step-size
+    collapses that one long call cannot, and only a single grid interval that still fails
+    is an error.
+    """
+
+    def __init__(self, model: Model, plan: _Plan, solver: str, opts: dict):
+        self.model, self.plan, self.solver, self.opts = model, plan, solver, opts
+        self.x_nom = model.nominal_vector("state")
+        self.z_nom = model.nominal_vector("algebraic")
+        nk = plan.knots.size
+        self.X, self.Z = np.zeros((model.nx, nk)), np.zeros((model.nz, nk))
+        self.X[:, 0] = plan.x0
+        self.log = _EventLog(model) if model.events else None
+        self.stats: dict[str, Any] = {"restarts": len(plan.segments) - 1, "splits": 0}
+
+    def integrate(self) -> int:
+        """Integrate all segments; return the last grid index reached."""
+        for i0, i1 in self.plan.segments:
+            self.Z[:, i0] = consistent_algebraics(
+                self.model, self.X[:, i0], self.plan.input_values[:, i0], self.plan.p,
+                self.Z[:, i0] if i0 else self.plan.z_guess)
+            end = self._range(i0, i1)
+            if end < i1:
+                return end
+        return self.plan.knots.size - 1
+
+    def _terminal_index(self) -> int | None:
+        if self.log is None or self.log.terminal is None:
+            return None
+        return int(np.searchsorted(self.plan.knots, self.log.terminal["time"], "right")) - 1
+
+    def _range(self, i0: int, i1: int) -> int:
+        """Integrate grid points ``i0..i1``; return the last index reached (``i1`` or less)."""
+        n_logged = len(self.log.entries) if self.log is not None else 0
+        try:
+            self._call(i0, i1)
+        except RuntimeError as err:
+            if self._terminal_index() is not None:
+                return self._terminal_index()
+            if self.log is not None:  # forget what the failed attempt logged
+                del self.log.entries[n_logged:]
+            if i1 - i0 == 1:
+                raise self._failure(i0, str(err)) from None
+            self.stats["splits"] += 1
+            mid = (i0 + i1) // 2
+            end = self._range(i0, mid)
+            return end if end < mid else self._range(mid, i1)
+        terminal = self._terminal_index()
+        return min(terminal, i1) if terminal is not None else i1
+
+    def _call(self, i0: int, i1: int, t_end: float | None = None) -> None:
+        """One integrator call over ``knots[i0..i1]`` (or ``[knots[i0], t_end]``)."""
+        model, plan = self.model, self.plan
+        grid = plan.knots[i0:i1 + 1] if t_end is None else np.array([plan.knots[i0], t_end])
+        integ = _integrator(model, self.solver, grid, self.opts, self.log)
+        # column k drives the interval ending at grid[k]; column 0 belongs to the start time
+        # (used by IDAS' consistent initialisation): give it the first interval's control
+        controls = (plan.controls[:, i0:i1 + 1] if t_end is None
+                    else plan.controls[:, [i0 + 1, i0 + 1]]).copy()
+        controls[:, 0] = controls[:, 1]
+        x_start = self.X[:, i0] / self.x_nom
+        if self.log is not None:
+            x_start = np.append(x_start, 0.0)  # the "halted" flag of terminal events
+        sol = integ(x0=x_start, z0=self.Z[:, i0] / self.z_nom, p=plan.p, u=controls)
+        n = grid.size
+        xf = np.array(sol["xf"]).reshape(-1, n)[:model.nx] * self.x_nom[:, None]
+        zf = _unscale(sol["zf"], self.z_nom, n)
+        if t_end is not None:
+            self.x_probe = xf[:, -1]
+            return
+        self.X[:, i0 + 1:i1 + 1], self.Z[:, i0 + 1:i1 + 1] = xf[:, 1:], zf[:, 1:]
+        for key, value in integ.stats().items():
+            if key in ("nsteps", "nfevals", "netfails", "nncfails", "nlinsetups", "njevals"):
+                self.stats[key] = self.stats.get(key, 0) + value
+
+    def _failure(self, k: int, message: str) -> SimulationError:
+        """The error for grid interval ``k``: bisect for the furthest reachable time."""
+        model, plan = self.model, self.plan
+        lo, hi = 0.0, plan.knots[k + 1] - plan.knots[k]
+        state = self.X[:, k].copy()
+        while hi - lo > 1e-6 * (plan.knots[k + 1] - plan.knots[k]):
+            mid = 0.5 * (lo + hi)
+            n_logged = len(self.log.entries) if self.log is not None else 0
+            try:
+                self._call(k, k + 1, plan.knots[k] + mid)
+                state, lo = self.x_probe, mid
+            except RuntimeError:
+                hi = mid
+            if self.log is not None:
+                del self.log.entries[n_logged:]
+                self.log.terminal = None
+        reached = plan.knots[k] + lo
+        partial = _assemble(model, plan, self.X, self.Z, k + 1, self.stats)
+        if self.log is not None:
+            partial.events = self.log.entries
+        named = dict(zip(model.names("state"), map(float, state), strict=True))
+        state_txt = ", ".join(f"{n} = {v:.6g}" for n, v in named.items())
+        return SimulationError(
+            f"simulation of '{model.name}' ({self.solver}) failed: {_solver_reason(message)}. "
+            f"The solution was reached up to t = {reached:.9g} s (grid interval "
+            f"[{plan.knots[k]:g}, {plan.knots[k + 1]:g}] s). State there: {state_txt}. The "
+            "partial result up to the last grid point reached is in .partial",
+            time=float(reached), state=named, solver_message=message, partial=partial)
 
 
 class _EventLog(cs.Callback):
@@ -386,9 +464,12 @@ class _EventLog(cs.Callback):
         before = np.array(arg[2]).ravel()[:-1] * self.x_nom
         after = np.array(arg[3]).ravel()[:-1] * self.x_nom
         names = self.model.names("state")
-        entry = {"time": time, "name": self.names[index], "terminal": self.terminal_flags[index],
+        halted = float(np.array(arg[3]).ravel()[-1]) > 0.5
+        entry = {"time": time, "name": self.names[index], "terminal": halted,
                  "state_before": dict(zip(names, map(float, before), strict=True)),
                  "state_after": dict(zip(names, map(float, after), strict=True))}
+        if halted and not self.terminal_flags[index]:
+            entry["guard_after_reset"] = True
         if self.terminal is None:
             self.entries.append(entry)
             if entry["terminal"]:
@@ -413,10 +494,18 @@ def _event_dae(model: Model, dae: dict, log: _EventLog, opts: dict) -> tuple[dic
     p, ctrl = cs.MX.sym("p", model.np), cs.MX.sym("u", 2 * nu)
     x_phys, z_phys = xa[:model.nx] * x_nom, z * z_nom
     u_t = ctrl[:nu] + ctrl[nu:] * t
+    terminal = [k for k, e in enumerate(model.events) if e.terminal]
     posts = []
     for event, reset in zip(model.events, model.reset_functions, strict=True):
-        after = reset(x_phys, z_phys, u_t, p) / x_nom
-        posts.append(cs.vertcat(after, 1.0 if event.terminal else xa[model.nx]))
+        after = reset(x_phys, z_phys, u_t, p)
+        # a reset that puts a terminal guard below zero ends the run too (no crossing would
+        # be seen after the jump)
+        guards = model.event_function(after, z_phys, u_t, p)
+        violated = 0.0
+        for k in terminal:
+            violated = cs.fmax(violated, guards[k] < 0)
+        halted = 1.0 if event.terminal else cs.fmax(xa[model.nx], violated)
+        posts.append(cs.vertcat(after / x_nom, halted))
     post = cs.conditional(index, posts, xa)
     transition = cs.Function("transition", [index, t, xa, z, p, ctrl],
                              [log(index, t, xa, post), z], cs.event_in(), cs.event_out())
@@ -486,61 +575,7 @@ def _raise_if_not_finite(model: Model, plan: _Plan, result: SimResult, solver: s
         solver_message="non-finite values", partial=partial)
 
 
-def _failure(model: Model, plan: _Plan, solver: str, opts: dict, message: str,
-             X: np.ndarray, Z: np.ndarray, i_start: int) -> SimulationError:
-    """Re-run interval by interval from grid index ``i_start`` to find where the solver fails.
-
-    Only runs after an integrator call has failed.  ``X`` and ``Z`` hold the solution up to
-    ``i_start``.  Inside the failing interval the furthest reachable time is located by
-    bisection (to 1e-6 of the interval).
-    """
-    x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
-    nk = plan.knots.size
-    if model.events:
-        log = _EventLog(model)
-
-        def advance(k: int, dt: float):
-            grid = np.array([plan.knots[k], plan.knots[k] + dt])
-            integ = _integrator(model, solver, grid, opts, log)
-            sol = integ(x0=np.append(X[:, k] / x_nom, 0.0), z0=Z[:, k] / z_nom, p=plan.p,
-                        u=np.repeat(plan.controls[:, k + 1:k + 2], 2, axis=1))
-            xf = np.array(sol["xf"]).reshape(-1, 2)[:model.nx, -1]
-            return xf * x_nom, np.array(sol["zf"]).reshape(-1, 2)[:, -1] * z_nom
-    else:
-        sym = cs.SX if model.symbol_type == "SX" else cs.MX
-        step = cs.integrator(f"{model.name}_step", solver,
-                             _scaled_dae(model, sym.sym("h")), 0.0, 1.0, opts)
-
-        def advance(k: int, dt: float):
-            p_all = np.concatenate([plan.p, plan.controls[:, k + 1], [plan.knots[k], dt]])
-            sol = step(x0=X[:, k] / x_nom, z0=Z[:, k] / z_nom, p=p_all)
-            return np.array(sol["xf"]).ravel() * x_nom, np.array(sol["zf"]).ravel() * z_nom
-
-    k_fail, reached, state_fail = nk - 1, plan.knots[-1], X[:, -1]
-    for k in range(i_start, nk - 1):
-        h_k = plan.knots[k + 1] - plan.knots[k]
-        try:
-            X[:, k + 1], Z[:, k + 1] = advance(k, h_k)
-        except RuntimeError:
-            k_fail, lo, hi = k, 0.0, h_k
-            state_fail = X[:, k].copy()
-            while hi - lo > 1e-6 * h_k:
-                mid = 0.5 * (lo + hi)
-                try:
-                    state_fail = advance(k, mid)[0]
-                    lo = mid
-                except RuntimeError:
-                    hi = mid
-            reached = plan.knots[k] + lo
-            break
-    partial = _assemble(model, plan, X, Z, k_fail + 1, {})
+def _solver_reason(message: str) -> str:
+    """The SUNDIALS flag (or the last line) of an integrator error message."""
     reason = re.findall(r'returned "([A-Z_]+)"', message)
-    why = reason[-1] if reason else message.strip().splitlines()[-1]
-    state = dict(zip(model.names("state"), map(float, state_fail), strict=True))
-    state_txt = ", ".join(f"{n} = {v:.6g}" for n, v in state.items())
-    return SimulationError(
-        f"simulation of '{model.name}' ({solver}) failed: {why}. The solution was reached up "
-        f"to t = {reached:.9g} s (grid interval [{plan.knots[k_fail]:g}, "
-        f"{plan.knots[min(k_fail + 1, nk - 1)]:g}] s). State there: {state_txt}. The partial "
-        "result up to the last grid point reached is in .partial",
-        time=float(reached), state=state, solver_message=message, partial=partial)
+    return reason[-1] if reason else message.strip().splitlines()[-1]

@@ -33,8 +33,10 @@ What is repaired (see the transient-model issue; each point is marked ``REPAIR``
    ``(r_dot, s) / sqrt(r_dot^2 + s^2 + eps^2)`` with ``eps = sliding_speed_width``;
    ``tanh(Delta / band_sliding_width)`` for the band.  ``T, Q >= 0`` are smooth floors of
    width ``force_floor_width`` (the code's saturation at 10 N).
-6. Guards with clear status: terminal events for loss of transmission (a pulley speed or slip
-   parameter reaching zero, the code's loop condition) and for self-locking
+6. Guards with clear status: terminal events for loss of transmission (a pulley below
+   ``speed_floor`` or a slip parameter leaving ``slip_parameter_band``, the code's loop
+   condition ``w > 0, v > 0``), for loss of flank contact (a normal force ``dN`` reaching
+   zero: a sheave cannot pull the belt) and for self-locking
    (``lambda_2`` below ``self_locking_margin``); the radius limits
    (``1.1 r_min``, ``0.9 r_max``) start the forced steady state (radii frozen) by an event.
 
@@ -424,15 +426,21 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
                 description=f"{label} radius reaches {p.lower_limit_factor:g} r_min")
         b.event(f"{label}_radius_max", hi - radius + locked, lock,
                 description=f"{label} radius reaches {p.upper_limit_factor:g} r_max")
-    guards = {"driven_speed_zero": w2, "driver_slip_parameter_zero": v1,
-              "driven_slip_parameter_zero": v2,
+    v_lo, v_hi = p.slip_parameter_band
+    guards = {"driven_pulley_stalled": w2 - p.speed_floor,
+              "driver_gross_slip_low": v1 - v_lo, "driver_gross_slip_high": v_hi - v1,
+              "driven_gross_slip_low": v2 - v_lo, "driven_gross_slip_high": v_hi - v2,
               "driver_self_locking": s1.lambda_2 - p.self_locking_margin,
-              "driven_self_locking": s2.lambda_2 - p.self_locking_margin}
+              "driven_self_locking": s2.lambda_2 - p.self_locking_margin,
+              # unilateral flank contact: a sheave cannot pull the belt (dN >= 0)
+              "driver_contact_lost": dn1, "driven_contact_lost": dn2}
     if mode != "driver_speed":
-        guards["driver_speed_zero"] = w1
+        guards["driver_pulley_stalled"] = w1 - p.speed_floor
     for label, indicator in guards.items():
-        b.event(label, indicator, terminal=True, description="guard: transmission lost"
-                if "zero" in label else "guard: wedge self-locking")
+        b.event(label, indicator, terminal=True,
+                description="guard: wedge self-locking" if "locking" in label
+                else "guard: belt left the sheave flanks (dN < 0)" if "contact" in label
+                else "guard: transmission lost")
 
     # -- outputs -------------------------------------------------------------------------------
     if mode == "driver_speed":

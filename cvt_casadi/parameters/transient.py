@@ -45,6 +45,10 @@ class TransientVariatorParams(Parameters):
                                         description="width of the T, Q >= 0 floors")
     self_locking_margin: float = quantity("-", low=0.0, high=0.5, default=1e-3,
                                           description="guard: lambda_2 must stay above this")
+    speed_floor: float = quantity("rad/s", low=0.0, high=100.0, default=1.0,
+                                  description="guard: a pulley slower than this has stalled")
+    slip_parameter_band: tuple[float, float] = (0.05, 5.0)
+    """Guard: a slip parameter outside this band means gross slip (transmission lost)."""
 
     def _check_relations(self) -> None:
         if not self.min_radius < self.max_radius < self.center_distance:
