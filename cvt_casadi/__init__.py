@@ -1,6 +1,7 @@
 """cvt-casadi: physics-based, differentiable CVT powertrain models on CasADi."""
 
-from .model import Model, ModelBuilder, ModelError, Signal, compose
+from .model import Event, Model, ModelBuilder, ModelError, Signal, compose
+from .regime import OperatingRegime, operating_regime, ratio_family
 from .results import SimResult, SimulationError
 from .simulate import TimeSeries, simulate
 

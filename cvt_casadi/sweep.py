@@ -282,6 +282,30 @@ def _call_point(func: Callable[..., Any], point: dict[str, Any]
     return value, None, None, time.perf_counter() - t0
 
 
+def _call_point_checked(func: Callable[..., Any], point: dict[str, Any]
+                        ) -> tuple[Any, str | None, str | None, float]:
+    """:func:`_call_point`, then check in the worker that the value can be pickled.
+
+    For dask: a task whose result cannot be serialized stays on its worker and the client
+    waits for it forever, so the check turns that into a failed point. Pickle protocol 5 with
+    out-of-band buffers does not copy large arrays; cloudpickle (which dask falls back on) is
+    tried when plain pickle fails.
+    """
+    value, error, tb, wall_time = _call_point(func, point)
+    if error is None:
+        try:
+            pickle.dumps(value, protocol=5, buffer_callback=lambda _buf: None)
+        except Exception as exc:
+            try:
+                import cloudpickle
+
+                cloudpickle.dumps(value)
+            except Exception:
+                return (None, f"{type(exc).__name__}: result could not be pickled ({exc})",
+                        traceback.format_exc(), wall_time)
+    return value, error, tb, wall_time
+
+
 def _result_from_future(index: int, point: dict[str, Any], fut: Future) -> PointResult:
     # Anything raised by the future itself comes from the executor, not from func (whose
     # exceptions _call_point catches): a dead worker, a value or argument that cannot be
@@ -414,7 +438,7 @@ def _validate_points(points: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]
 
 
 def _resolve_executor(executor: Any) -> tuple[Executor | None, bool]:
-    """Return ``(executor, owned)``; ``(None, False)`` for serial."""
+    """Return ``(executor, check_results)``; ``(None, False)`` for serial."""
     if isinstance(executor, str):
         if executor == "serial":
             return None, False
@@ -427,7 +451,7 @@ def _resolve_executor(executor: Any) -> tuple[Executor | None, bool]:
         if not isinstance(ex, Executor):
             raise TypeError(f"sweep: {type(executor).__name__}.get_executor() returned "
                             f"{type(ex).__name__}, not a concurrent.futures.Executor")
-        return ex, False
+        return ex, True
     raise TypeError(f"sweep: executor must be None, 'serial', a concurrent.futures.Executor or "
                     f"a dask.distributed.Client; got {type(executor).__name__}")
 
@@ -578,11 +602,12 @@ def sweep(func: Callable[..., Any], points: Iterable[Mapping[str, Any]], *,
     if not callable(func):
         raise TypeError(f"sweep: func must be callable, got {type(func).__name__}")
     pts = _validate_points(points)
+    owned = check_results = False
     if executor is None:
         ex, owned = None, bool(pts)
         _check_picklable(func)
     else:
-        ex, owned = _resolve_executor(executor)
+        ex, check_results = _resolve_executor(executor)
         if isinstance(ex, ProcessPoolExecutor):
             _check_picklable(func)
     stream = sys.stderr
@@ -595,7 +620,8 @@ def sweep(func: Callable[..., Any], points: Iterable[Mapping[str, Any]], *,
         if ex is None:
             results = _run_serial(func, pts, bar)
         else:
-            results = _run_on_executor(func, pts, ex, bar)
+            call = _call_point_checked if check_results else _call_point
+            results = _run_on_executor(call, func, pts, ex, bar)
     finally:
         if owned and ex is not None:
             ex.shutdown(wait=True, cancel_futures=True)
@@ -615,14 +641,15 @@ def _run_serial(func: Callable[..., Any], pts: list[dict[str, Any]],
     return results
 
 
-def _run_on_executor(func: Callable[..., Any], pts: list[dict[str, Any]], ex: Executor,
+def _run_on_executor(call: Callable[..., Any], func: Callable[..., Any],
+                     pts: list[dict[str, Any]], ex: Executor,
                      bar: _Progress) -> list[PointResult]:
     results: list[PointResult | None] = [None] * len(pts)
     n_done = n_failed = 0
     futures: dict[Future, int] = {}
     for i, p in enumerate(pts):
         try:
-            futures[ex.submit(_call_point, func, p)] = i
+            futures[ex.submit(call, func, p)] = i
         except Exception as exc:  # broken pool, executor shut down, ...
             results[i] = _executor_failure(i, p, exc)
             n_done += 1

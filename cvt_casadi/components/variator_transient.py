@@ -242,6 +242,7 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     p = params
     a, beta = p.center_distance, p.sheave_half_angle
     m_belt = p.band_mass_per_length + p.element_mass_per_length
+    m_radial = p.radial_inertia_factor * m_belt  # mass in the m r r_ddot terms only
     stroke = 2.0 * math.tan(beta)  # sheave stroke per unit radius change
     b = ModelBuilder(name or f"transient_variator_{mode}", symbol_type)
 
@@ -333,7 +334,7 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
         k2 = 2.0 * s2.lambda_2 / (alpha2 * s2.axial_factor)
         rhs = (-radial_residual(t2, q2, 0.0, s2, r2dot, p)
                + k2 * (forces[2] - c_s * stroke * r2dot))
-        r2ddot = free * rhs / (m_belt * r2 + k2 * m_s * stroke)
+        r2ddot = free * rhs / (m_radial * r2 + k2 * m_s * stroke)
         dn2 = (forces[2] - m_s * stroke * r2ddot - c_s * stroke * r2dot) / (
             alpha2 * s2.axial_factor)
         g_dot = 4.0 * math.pi * phi_dot / alpha1**2
@@ -349,8 +350,8 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
         p1 = radial_residual(t1, q1, 0.0, s1, r1dot, p)
         p2 = radial_residual(t2, q2, 0.0, s2, r2dot, p)
         num = (p2 - 2.0 * s2.lambda_2 * n2 - p1 + 2.0 * s1.lambda_2 * n1
-               + m_belt * r1 * g_dot * r2dot)
-        den = (m_belt * r1 * ratio_rate + m_belt * r2 + 2.0 * s1.lambda_2 * e1
+               + m_radial * r1 * g_dot * r2dot)
+        den = (m_radial * r1 * ratio_rate + m_radial * r2 + 2.0 * s1.lambda_2 * e1
                + 2.0 * s2.lambda_2 * e2)
         r2ddot = -free * num / den
         dn1 = n1 + e1 * r2ddot
@@ -360,7 +361,7 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     else:  # driver_speed: dN1 from the driver torque balance with w1 prescribed
         torque_per_dn1 = friction_torque(r1, alpha1, 1.0, s1, p)
         dn1 = -t_in / torque_per_dn1
-        r1ddot = -free * radial_residual(t1, q1, dn1, s1, r1dot, p) / (m_belt * r1)
+        r1ddot = -free * radial_residual(t1, q1, dn1, s1, r1dot, p) / (m_radial * r1)
         dn2 = radial_residual(t2, q2, 0.0, s2, r2dot, p) / (2.0 * s2.lambda_2)
         h_dot = -4.0 * math.pi * phi_dot / alpha2**2
         r2ddot = -ratio_rate * r1ddot - h_dot * r1dot

@@ -31,6 +31,10 @@ class TransientVariatorParams(Parameters):
                                              description="first-order lag of axial force")
     band_offset: float = quantity("m", low=0.0, high=0.01, low_inclusive=True,
                                   description="band pack radius above the element pitch line")
+    radial_inertia_factor: float = quantity("-", low=0.0, high=1.0, default=1.0,
+                                            description="scales the belt's radial inertia "
+                                                        "m r r_ddot (1 = physical; -> 0 gives "
+                                                        "the thesis' quasi-static closure)")
     lower_limit_factor: float = quantity("-", low=1.0, high=2.0, low_inclusive=True,
                                          default=1.1,
                                          description="forced steady state at this x r_min")

@@ -1,0 +1,248 @@
+"""Operating regime of the transient variator (seed 000, chapter 5, Figs. 28-30).
+
+The operating regime is the set of loading conditions ``(T_in, T_load)`` and constant driven
+axial forces ``Fz2`` for which the CVT transmits torque for the whole run.  Here "transmits
+torque for the whole run" means: the ``"driven_force"`` run of
+:func:`~cvt_casadi.components.variator_transient.transient_variator_model` reaches the end
+time without a terminal guard (no pulley stalled, no gross slip, no lost flank contact, no
+self-locking).  For each ``(T_in, T_load)`` the minimum and maximum such ``Fz2`` are found by a
+scan on a logarithmic grid followed by bisection on each boundary.  Every point runs as one
+task of :func:`cvt_casadi.sweep.sweep`, so maps run on local processes by default or on any
+``concurrent.futures.Executor`` or ``dask.distributed`` client; failed points are reported,
+never dropped.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .components.variator_transient import transient_variator_model
+from .parameters import TransientCase, TransientVariatorParams
+from .results import SimulationError
+from .simulate import simulate
+from .sweep import SweepResult, grid, sweep
+
+__all__ = ["OperatingRegime", "operating_regime", "ratio_family", "run_constant_force"]
+
+
+@functools.lru_cache(maxsize=8)
+def _model(params: TransientVariatorParams, case: TransientCase):
+    """The driven-force model, built once per worker process."""
+    return transient_variator_model(params, case, "driven_force")
+
+
+def run_constant_force(params: TransientVariatorParams, case: TransientCase,
+                       driven_axial_force: float, input_torque: float, load_torque: float,
+                       duration: float = 0.1, rtol: float = 1e-6,
+                       output_step: float = 5e-4) -> dict[str, Any]:
+    """One constant-``Fz2`` run; returns whether torque was transmitted for the whole run.
+
+    Returns
+    -------
+    dict
+        ``transmits`` (bool), ``status``, ``t_end`` [s], ``final_ratio`` [-] (geometric ratio
+        at the end of the run, or where it stopped), ``forced_steady_state`` (bool).
+    """
+    model = _model(params, case)
+    t = np.linspace(0.0, duration, max(round(duration / output_step), 2) + 1)
+    inputs = {"driven_axial_force_command": driven_axial_force, "input_torque": input_torque,
+              "load_torque": load_torque}
+    try:
+        res = simulate(model, t, inputs=inputs, rtol=rtol, atol=rtol)
+        status = res.status
+    except SimulationError as err:
+        res, status = err.partial, f"solver failure: {err.solver_message.splitlines()[-1]}"
+    if res is None or len(res) == 0:
+        return {"transmits": False, "status": status, "t_end": 0.0, "final_ratio": math.nan,
+                "forced_steady_state": False}
+    return {"transmits": status == "completed" and res.t[-1] >= duration - 1e-12,
+            "status": status, "t_end": float(res.t[-1]),
+            "final_ratio": res.final("geometric_ratio"),
+            "forced_steady_state": bool(res.final("forced_steady_state") > 0.5)}
+
+
+def _regime_point(params: TransientVariatorParams, case: TransientCase, input_torque: float,
+                  load_torque: float, force_range: tuple[float, float], n_scan: int,
+                  rel_tol: float, duration: float, rtol: float) -> dict[str, Any]:
+    """Scan and bisect the band of constant ``Fz2`` that transmits torque at one load."""
+    def transmits(force: float) -> bool:
+        return run_constant_force(params, case, force, input_torque, load_torque, duration,
+                                  rtol)["transmits"]
+
+    forces = np.geomspace(force_range[0], force_range[1], n_scan)
+    scan = [run_constant_force(params, case, f, input_torque, load_torque, duration, rtol)
+            for f in forces]
+    ok = [s["transmits"] for s in scan]
+    point = {"input_torque": input_torque, "load_torque": load_torque,
+             "scan_forces": forces.tolist(), "scan_transmits": ok,
+             "scan_final_ratio": [s["final_ratio"] for s in scan],
+             "scan_status": [s["status"] for s in scan], "runs": n_scan}
+    if not any(ok):
+        point.update(transmits=False, min_force=math.nan, max_force=math.nan,
+                     min_at_search_limit=False, max_at_search_limit=False)
+        return point
+    first, last = ok.index(True), len(ok) - 1 - ok[::-1].index(True)
+
+    def boundary(inside: float, outside: float) -> float:
+        while abs(math.log(outside / inside)) > math.log1p(rel_tol):
+            middle = math.sqrt(inside * outside)
+            point["runs"] += 1
+            if transmits(middle):
+                inside = middle
+            else:
+                outside = middle
+        return inside
+
+    low = forces[first] if first == 0 else boundary(forces[first], forces[first - 1])
+    high = forces[last] if last == n_scan - 1 else boundary(forces[last], forces[last + 1])
+    point.update(transmits=True, min_force=float(low), max_force=float(high),
+                 min_at_search_limit=first == 0, max_at_search_limit=last == n_scan - 1,
+                 gaps=not all(ok[first:last + 1]))
+    return point
+
+
+@dataclass(frozen=True)
+class OperatingRegime:
+    """Result of :func:`operating_regime` on a ``(T_in, T_load)`` grid.
+
+    Attributes
+    ----------
+    input_torques, load_torques : numpy.ndarray
+        Grid axes [N m].
+    min_force, max_force : numpy.ndarray
+        Band of constant ``Fz2`` [N] that transmits torque, shape ``(n_in, n_load)``; NaN where
+        no force in the search range does (or the point failed).
+    transmits : numpy.ndarray of bool
+        Whether any force in the search range transmits torque.
+    sweep : SweepResult
+        Per-point records (scans, statuses, run counts) and failures.
+    """
+
+    input_torques: np.ndarray
+    load_torques: np.ndarray
+    min_force: np.ndarray
+    max_force: np.ndarray
+    transmits: np.ndarray
+    sweep: SweepResult
+
+    @property
+    def failed(self) -> tuple:
+        """Points whose computation raised (reported, never dropped)."""
+        return self.sweep.failed
+
+    def plot(self, ax: Any = None) -> Any:
+        """Fig. 28 of seed 000: min and max ``Fz2`` vs ``T_in``, one colour per ``T_load``."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 4.5))
+        for j, load in enumerate(self.load_torques):
+            line, = ax.plot(self.input_torques, self.min_force[:, j] / 1e3, "o-",
+                            label=f"min, T_load = {load:g} N m")
+            ax.plot(self.input_torques, self.max_force[:, j] / 1e3, "s--",
+                    color=line.get_color(), label=f"max, T_load = {load:g} N m")
+        ax.set_xlabel("input torque T_in [N m]")
+        ax.set_ylabel("constant driven axial force Fz2 [kN]")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        ax.set_title("Operating regime (torque transmitted for the whole run)")
+        return ax.figure
+
+
+def _check_axis(name: str, values: Any) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(values, dtype=float))
+    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name} must be a non-empty 1-D array of finite values >= 0 [N m]; "
+                         f"got {values!r}")
+    return arr
+
+
+def operating_regime(params: TransientVariatorParams, case: TransientCase,
+                     input_torques: Any, load_torques: Any, *, duration: float = 0.1,
+                     force_range: tuple[float, float] = (2e3, 4e5), n_scan: int = 6,
+                     rel_tol: float = 0.05, rtol: float = 1e-6, executor: Any = None,
+                     progress: bool | None = None) -> OperatingRegime:
+    """Minimum and maximum constant ``Fz2`` that transmit torque, over ``(T_in, T_load)``.
+
+    Parameters
+    ----------
+    params, case : TransientVariatorParams, TransientCase
+        The transient variator and its initial conditions (the case's own loading is
+        replaced by each grid point).
+    input_torques, load_torques : array_like
+        Grid axes [N m].
+    duration : float
+        Run length [s] over which torque must be transmitted.
+    force_range : tuple of float
+        Search interval of ``Fz2`` [N] (scanned logarithmically).
+    n_scan : int
+        Scan points before bisection (>= 2).
+    rel_tol : float
+        Relative width to which each boundary is bisected.
+    rtol : float
+        Integrator tolerance of each run.
+    executor : None, "serial", Executor or dask Client
+        Where the points run (see :func:`cvt_casadi.sweep.sweep`).
+    progress : bool, optional
+        Progress bar on stderr.
+
+    Returns
+    -------
+    OperatingRegime
+    """
+    t_in = _check_axis("input_torques", input_torques)
+    t_load = _check_axis("load_torques", load_torques)
+    lo, hi = (float(f) for f in force_range)
+    if not 0 < lo < hi or not math.isfinite(hi):
+        raise ValueError(f"force_range = {force_range!r} N must satisfy 0 < low < high < inf")
+    if int(n_scan) < 2:
+        raise ValueError(f"n_scan = {n_scan!r} is out of range: must be >= 2")
+    if not 0 < rel_tol < 1:
+        raise ValueError(f"rel_tol = {rel_tol!r} is out of range: must be 0 < rel_tol < 1")
+    if not duration > 0:
+        raise ValueError(f"duration = {duration!r} s is out of range: must be > 0")
+    task = functools.partial(_regime_point, params, case, force_range=(lo, hi),
+                             n_scan=int(n_scan), rel_tol=rel_tol, duration=duration, rtol=rtol)
+    result = sweep(task, grid(input_torque=t_in.tolist(), load_torque=t_load.tolist()),
+                   executor=executor, progress=progress, description="operating regime")
+    shape = (t_in.size, t_load.size)
+    min_force, max_force = np.full(shape, np.nan), np.full(shape, np.nan)
+    transmits = np.zeros(shape, dtype=bool)
+    for k, point in enumerate(result.points):
+        i, j = divmod(k, t_load.size)
+        if point.ok and point.value["transmits"]:
+            transmits[i, j] = True
+            min_force[i, j] = point.value["min_force"]
+            max_force[i, j] = point.value["max_force"]
+    return OperatingRegime(t_in, t_load, min_force, max_force, transmits, result)
+
+
+def ratio_family(params: TransientVariatorParams, case: TransientCase, *,
+                 driven_axial_forces: Any = None, load_torques: Any = None,
+                 duration: float = 0.1, rtol: float = 1e-6, executor: Any = None
+                 ) -> list[dict[str, Any]]:
+    """Final geometric ratio vs constant ``Fz2`` (Fig. 29) or vs ``T_load`` (Fig. 30).
+
+    Give exactly one of ``driven_axial_forces`` [N] (at the case's loading) or
+    ``load_torques`` [N m] (at the case's ``Fz2`` and ``T_in``).  Returns one record per value
+    (the run summary of :func:`run_constant_force` plus the swept value).
+    """
+    if (driven_axial_forces is None) == (load_torques is None):
+        raise ValueError("give exactly one of driven_axial_forces or load_torques")
+    if driven_axial_forces is not None:
+        points = grid(driven_axial_force=np.atleast_1d(driven_axial_forces).tolist())
+        fixed = {"input_torque": case.input_torque, "load_torque": case.load_torque}
+    else:
+        points = grid(load_torque=np.atleast_1d(load_torques).tolist())
+        fixed = {"input_torque": case.input_torque,
+                 "driven_axial_force": case.driven_axial_force}
+    task = functools.partial(run_constant_force, params, case, duration=duration, rtol=rtol,
+                             **fixed)
+    result = sweep(task, points, executor=executor, description="ratio family")
+    return [{**p.point, **(p.value or {}), "error": p.error} for p in result.points]
