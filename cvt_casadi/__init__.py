@@ -8,13 +8,17 @@ from .simulate import TimeSeries, simulate
 __version__ = "0.1.0.dev0"
 
 __all__ = [
+    "Event",
     "Model",
     "ModelBuilder",
     "ModelError",
+    "OperatingRegime",
     "Signal",
     "SimResult",
     "SimulationError",
     "TimeSeries",
     "compose",
+    "operating_regime",
+    "ratio_family",
     "simulate",
 ]

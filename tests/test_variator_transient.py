@@ -26,7 +26,7 @@ def _run(preset, mode="driven_force", t_end=0.1, step=2e-4, rtol=1e-6, **inputs)
 
 @pytest.mark.parametrize("mode", vt.MODES)
 def test_belt_length_and_belt_speeds_are_conserved(mode):
-    model, res = _run(PUSH, mode, t_end=0.1, rtol=1e-10)
+    _, res = _run(PUSH, mode, t_end=0.1, rtol=1e-10)
     assert res.status == "completed"
     assert any(e["name"].endswith("_exit") for e in res.events)  # resets happened
     length = res["belt_length"]
@@ -154,10 +154,10 @@ def test_operating_regime_small_grid():
 
 
 def test_ratio_families():
-    forces = ratio_forces = [2e4, 1e5]
+    forces = [2e4, 1e5]
     rows = cc.ratio_family(PUSH.variator, PUSH.case, driven_axial_forces=forces,
                            executor="serial")
-    assert [r["driven_axial_force"] for r in rows] == ratio_forces
+    assert [r["driven_axial_force"] for r in rows] == forces
     assert rows[1]["final_ratio"] > rows[0]["final_ratio"]  # more Fz2: lower gear
     rows = cc.ratio_family(PUSH.variator, PUSH.case, load_torques=[50.0, 100.0],
                            executor="serial")
