@@ -406,18 +406,17 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     def entry(value, gradient, wrap, angle):
         return m.fmax(value + gradient * (wrap - angle), 0.0)
 
-    b.event("driver_exit", alpha1 - th1,
-            {"driver_element_angle": 0.0 * th1,
-             "driver_band_tension": entry(t2, dt2, alpha2, th2),
-             "driver_element_compression": entry(q2, dq2, alpha2, th2)},
-            description="element leaves the driver wrap at Q; the next enters at P with the "
-                        "values at S")
-    b.event("driven_exit", alpha2 - th2,
-            {"driven_element_angle": 0.0 * th2,
-             "driven_band_tension": entry(t1, dt1, alpha1, th1),
-             "driven_element_compression": entry(q1, dq1, alpha1, th1)},
-            description="element leaves the driven wrap at S; the next enters at R with the "
-                        "values at Q")
+    wraps = {"driver": (alpha1, th1, t1, q1, dt1, dq1), "driven": (alpha2, th2, t2, q2, dt2, dq2)}
+    for side, other, leave, enter in (("driver", "driven", "Q", "P with the values at S"),
+                                      ("driven", "driver", "S", "R with the values at Q")):
+        wrap, angle = wraps[side][:2]
+        o_wrap, o_angle, o_tension, o_compression, o_dt, o_dq = wraps[other]
+        b.event(f"{side}_exit", wrap - angle,
+                {f"{side}_element_angle": 0.0 * angle,
+                 f"{side}_band_tension": entry(o_tension, o_dt, o_wrap, o_angle),
+                 f"{side}_element_compression": entry(o_compression, o_dq, o_wrap, o_angle)},
+                description=f"element leaves the {side} wrap at {leave}; the next enters at "
+                            f"{enter}")
     radial_state = "driver_radial_speed" if mode == "driver_speed" else "driven_radial_speed"
     lock = {"forced_steady_state": 1.0 + 0.0 * locked, radial_state: 0.0 * r1}
     lo = p.lower_limit_factor * p.min_radius
