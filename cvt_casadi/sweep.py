@@ -40,11 +40,12 @@ import math
 import multiprocessing
 import os
 import pickle
+import queue
 import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -622,9 +623,14 @@ def sweep(func: Callable[..., Any], points: Iterable[Mapping[str, Any]], *,
         else:
             call = _call_point_checked if check_results else _call_point
             results = _run_on_executor(call, func, pts, ex, bar)
-    finally:
+    except BaseException:
+        if owned and ex is not None:  # interrupted: do not wait for the running points
+            ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    else:
         if owned and ex is not None:
-            ex.shutdown(wait=True, cancel_futures=True)
+            ex.shutdown(wait=True)
+    finally:
         bar.close()
     return SweepResult(tuple(results), time.perf_counter() - t0, description)
 
@@ -646,29 +652,36 @@ def _run_on_executor(call: Callable[..., Any], func: Callable[..., Any],
                      bar: _Progress) -> list[PointResult]:
     results: list[PointResult | None] = [None] * len(pts)
     n_done = n_failed = 0
-    futures: dict[Future, int] = {}
-    for i, p in enumerate(pts):
-        try:
-            futures[ex.submit(call, func, p)] = i
-        except Exception as exc:  # broken pool, executor shut down, ...
-            results[i] = _executor_failure(i, p, exc)
-            n_done += 1
-            n_failed += 1
-    bar.update(n_done, n_failed)
-    pending = set(futures)
+    # Futures report completion through a queue (done callbacks), which costs O(1) per point;
+    # concurrent.futures.wait() on the pending set would cost O(pending) per completion.
+    done_queue: queue.SimpleQueue[int] = queue.SimpleQueue()
+    futures: dict[int, Future] = {}
     try:
-        while pending:
-            done, pending = wait(pending, timeout=bar.refresh_interval,
-                                 return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = futures[fut]
-                res = _result_from_future(i, pts[i], fut)
-                results[i] = res
+        for i, p in enumerate(pts):
+            try:
+                fut = ex.submit(call, func, p)
+            except Exception as exc:  # broken pool, executor shut down, ...
+                results[i] = _executor_failure(i, p, exc)
                 n_done += 1
-                n_failed += not res.ok
+                n_failed += 1
+                continue
+            futures[i] = fut
+            fut.add_done_callback(lambda _f, i=i: done_queue.put(i))
+        bar.update(n_done, n_failed)
+        timeout = bar.refresh_interval
+        while n_done < len(pts):
+            try:
+                i = done_queue.get(timeout=timeout)
+            except queue.Empty:  # nothing finished: refresh elapsed time and ETA
+                bar.draw()
+                continue
+            res = _result_from_future(i, pts[i], futures.pop(i))
+            results[i] = res
+            n_done += 1
+            n_failed += not res.ok
             bar.update(n_done, n_failed)
     except BaseException:
-        for fut in pending:
+        for fut in futures.values():
             fut.cancel()
         raise
     assert all(r is not None for r in results)
