@@ -341,7 +341,7 @@ class _Run:
         nk = plan.knots.size
         self.X, self.Z = np.zeros((model.nx, nk)), np.zeros((model.nz, nk))
         self.X[:, 0] = plan.x0
-        self.log = _EventLog(model) if model.events else None
+        self.log = _EventRecord() if model.events else None
         self.stats: dict[str, Any] = {"restarts": len(plan.segments) - 1, "splits": 0}
 
     def integrate(self) -> int:
@@ -383,7 +383,9 @@ class _Run:
         """One integrator call over ``knots[i0..i1]`` (or ``[knots[i0], t_end]``)."""
         model, plan = self.model, self.plan
         grid = plan.knots[i0:i1 + 1] if t_end is None else np.array([plan.knots[i0], t_end])
-        integ = _integrator(model, self.solver, grid, self.opts, self.log)
+        integ, callback = _integrator(model, self.solver, grid, self.opts)
+        if callback is not None:
+            callback.record = self.log
         # column k drives the interval ending at grid[k]; column 0 belongs to the start time
         # (used by IDAS' consistent initialisation): give it the first interval's control
         controls = (plan.controls[:, i0:i1 + 1] if t_end is None
@@ -434,8 +436,16 @@ class _Run:
             time=float(reached), state=named, solver_message=message, partial=partial)
 
 
+class _EventRecord:
+    """Events applied during one simulation, in order; the first terminal one ends the run."""
+
+    def __init__(self) -> None:
+        self.entries: list[dict] = []
+        self.terminal: dict | None = None
+
+
 class _EventLog(cs.Callback):
-    """Records every event the integrator applies (time, name, states before and after)."""
+    """Called by the integrator's transition: writes each event into the current record."""
 
     def __init__(self, model: Model):
         cs.Callback.__init__(self)
@@ -443,8 +453,7 @@ class _EventLog(cs.Callback):
         self.names = [e.name for e in model.events]
         self.terminal_flags = [e.terminal for e in model.events]
         self.x_nom = model.nominal_vector("state")
-        self.entries: list[dict] = []
-        self.terminal: dict | None = None
+        self.record = _EventRecord()
         self.construct(f"{model.name}_event_log", {})
 
     def get_n_in(self) -> int:
@@ -470,10 +479,11 @@ class _EventLog(cs.Callback):
                  "state_after": dict(zip(names, map(float, after), strict=True))}
         if halted and not self.terminal_flags[index]:
             entry["guard_after_reset"] = True
-        if self.terminal is None:
-            self.entries.append(entry)
+        record = self.record
+        if record.terminal is None:
+            record.entries.append(entry)
             if entry["terminal"]:
-                self.terminal = entry
+                record.terminal = entry
         return [arg[3]]
 
 
@@ -519,22 +529,28 @@ _INTEGRATORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _CACHE_SIZE = 16
 
 
-def _integrator(model: Model, solver: str, grid: np.ndarray, opts: dict,
-                log: _EventLog | None) -> cs.Function:
-    """The integrator of ``model`` over ``grid`` (cached per model when it has no events)."""
-    if log is not None:
-        dae, ev_opts = _event_dae(model, _scaled_dae(model), log, opts)
-        return cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, ev_opts)
+def _integrator(model: Model, solver: str, grid: np.ndarray,
+                opts: dict) -> tuple[cs.Function, _EventLog | None]:
+    """The integrator of ``model`` over ``grid`` and its event callback (cached per model).
+
+    Building an integrator and its derivative functions costs far more than a short run, so
+    the last few are kept per model and reused; the event callback writes into whatever
+    record the caller attaches before each call.
+    """
     cache = _INTEGRATORS.setdefault(model, {})
     key = (solver, grid.tobytes(), repr(sorted(opts.items())))
-    integ = cache.get(key)
-    if integ is None:
+    entry = cache.get(key)
+    if entry is None:
         if len(cache) >= _CACHE_SIZE:
             cache.pop(next(iter(cache)))
-        integ = cs.integrator(f"{model.name}_sim", solver, _scaled_dae(model), grid[0], grid,
-                              opts)
-        cache[key] = integ
-    return integ
+        callback = _EventLog(model) if model.events else None
+        dae, int_opts = _scaled_dae(model), opts
+        if callback is not None:
+            dae, int_opts = _event_dae(model, dae, callback, opts)
+        entry = (cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, int_opts),
+                 callback)
+        cache[key] = entry
+    return entry
 
 
 def _unscale(values: Any, nominal: np.ndarray, n: int) -> np.ndarray:
