@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .components.variator_transient import transient_variator_model
+from .components.variator_transient import initial_state, transient_variator_model
 from .parameters import TransientCase, TransientVariatorParams
 from .results import SimulationError
 from .simulate import simulate
@@ -42,6 +42,9 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
                        output_step: float = 5e-4) -> dict[str, Any]:
     """One constant-``Fz2`` run; returns whether torque was transmitted for the whole run.
 
+    The force acts from ``t = 0`` and the initial state is the consistent one for that force
+    (:func:`~cvt_casadi.components.variator_transient.initial_state`), as in the thesis.
+
     Returns
     -------
     dict
@@ -52,8 +55,10 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
     t = np.linspace(0.0, duration, max(round(duration / output_step), 2) + 1)
     inputs = {"driven_axial_force_command": driven_axial_force, "input_torque": input_torque,
               "load_torque": load_torque}
+    # as in the thesis, the force acts from t = 0 and the initial band tension follows it
+    x0 = initial_state(params, case.replace(driven_axial_force=driven_axial_force))
     try:
-        res = simulate(model, t, inputs=inputs, rtol=rtol, atol=rtol)
+        res = simulate(model, t, inputs=inputs, x0=x0, rtol=rtol, atol=rtol)
         status = res.status
     except SimulationError as err:
         res, status = err.partial, f"solver failure: {err.solver_message.splitlines()[-1]}"

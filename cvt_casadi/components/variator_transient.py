@@ -195,19 +195,50 @@ def _check_inputs(params: TransientVariatorParams, case: TransientCase, mode: st
     geometry.belt_length(case.primary_radius, case.secondary_radius, params.center_distance)
 
 
-def initial_band_tension(params: TransientVariatorParams, case: TransientCase) -> float:
-    """Driven band tension at t = 0 from the driven radial balance (seed 000 ``main.m``).
+def initial_state(params: TransientVariatorParams, case: TransientCase,
+                  mode: str = "driven_force") -> dict[str, float]:
+    """Consistent start values of all states for ``case`` (seed 000 ``main.m``).
 
+    Both belt speeds are equal (``w1 = r2 w2 / r1``, or ``w2 = r1 w1 / r2`` when the driver
+    speed is prescribed); the driven band tension follows from the driven radial balance
     ``T2 = Q2 + 2 lambda_22 dN2 + m ((r2 v2 w2)^2 + r2_dot^2)`` with
-    ``dN2 = Fz2 / (alpha2 (cos(beta) + mu_b sin(beta_s2)))``.
+    ``dN2 = Fz2 / (alpha2 (cos(beta) + mu_b sin(beta_s2)))``; ``T1 = tension_ratio T2``,
+    ``Q1 = compression_ratio Q2``; in the force-input mode the driver force is the one that
+    holds the driver's radial balance.
     """
     r1, r2 = case.primary_radius, case.secondary_radius
-    _, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)
-    state = pulley_state(r2, case.secondary_radial_velocity, case.slip_parameter,
-                         case.secondary_speed, params)
-    normal = case.driven_axial_force / (alpha2 * state.axial_factor)
-    return float(-radial_residual(0.0, case.secondary_compression, normal, state,
-                                  case.secondary_radial_velocity, params))
+    alpha1, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)
+    r2dot = case.secondary_radial_velocity
+    r1dot = -r2dot * alpha2 / alpha1
+    v = case.slip_parameter
+    if mode == "driver_speed":
+        w1 = case.driver_speed
+        w2 = r1 * w1 / r2
+    else:
+        w2 = case.secondary_speed
+        w1 = r2 * w2 / r1
+    s2 = pulley_state(r2, r2dot, v, w2, params)
+    dn2 = case.driven_axial_force / (alpha2 * s2.axial_factor)
+    t2 = float(-radial_residual(0.0, case.secondary_compression, dn2, s2, r2dot, params))
+    t1, q1 = case.tension_ratio * t2, case.compression_ratio * case.secondary_compression
+    state = {"driver_radius": r1, "driven_radius": r2, "driven_speed": w2,
+             "driver_slip_parameter": v, "driven_slip_parameter": v,
+             "driver_element_angle": _INITIAL_ELEMENT_ANGLE,
+             "driven_element_angle": _INITIAL_ELEMENT_ANGLE,
+             "driver_band_tension": t1, "driver_element_compression": q1,
+             "driven_band_tension": t2,
+             "driven_element_compression": case.secondary_compression,
+             "forced_steady_state": 0.0}
+    if mode == "driver_speed":
+        state["driver_radial_speed"] = r1dot
+    else:
+        state.update(driven_radial_speed=r2dot, driver_speed=w1,
+                     driven_axial_force=case.driven_axial_force)
+    if mode == "forces":
+        s1 = pulley_state(r1, r1dot, v, w1, params)
+        dn1 = radial_residual(t1, q1, 0.0, s1, r1dot, params) / (2.0 * s1.lambda_2)
+        state["driver_axial_force"] = float(dn1 * alpha1 * s1.axial_factor)
+    return {k: float(val) for k, val in state.items()}
 
 
 def transient_variator_model(params: TransientVariatorParams, case: TransientCase,
@@ -246,41 +277,43 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     stroke = 2.0 * math.tan(beta)  # sheave stroke per unit radius change
     b = ModelBuilder(name or f"transient_variator_{mode}", symbol_type)
 
-    r1_0, r2_0 = case.primary_radius, case.secondary_radius
-    w2_0 = case.secondary_speed
-    w1_0 = case.driver_speed if mode == "driver_speed" else r2_0 * w2_0 / r1_0
-    t2_0 = initial_band_tension(p, case)
-    q2_0 = case.secondary_compression
-    alpha1_0, alpha2_0 = geometry.wrap_angles(r1_0, r2_0, a)
-    r2dot_0 = case.secondary_radial_velocity
-    r1dot_0 = -r2dot_0 * alpha2_0 / alpha1_0
+    start = initial_state(p, case, mode)
 
     # -- states ---------------------------------------------------------------------------
-    r1 = b.state("driver_radius", "m", nominal=0.05, start=r1_0, description="r1")
-    r2 = b.state("driven_radius", "m", nominal=0.05, start=r2_0, description="r2")
+    r1 = b.state("driver_radius", "m", nominal=0.05, start=start["driver_radius"],
+                 description="r1")
+    r2 = b.state("driven_radius", "m", nominal=0.05, start=start["driven_radius"],
+                 description="r2")
     m = backend(r1)  # CasADi elementary functions
     if mode == "driver_speed":
-        r1dot = b.state("driver_radial_speed", "m/s", nominal=0.1, start=r1dot_0,
+        r1dot = b.state("driver_radial_speed", "m/s", nominal=0.1,
+                        start=start["driver_radial_speed"],
                         description="r1_dot (belt radial inertia, REPAIR 1)")
     else:
-        r2dot = b.state("driven_radial_speed", "m/s", nominal=0.1, start=r2dot_0,
+        r2dot = b.state("driven_radial_speed", "m/s", nominal=0.1,
+                        start=start["driven_radial_speed"],
                         description="r2_dot (belt radial inertia, REPAIR 1)")
     if mode != "driver_speed":
-        w1 = b.state("driver_speed", "rad/s", nominal=300.0, start=w1_0, description="w1")
-    w2 = b.state("driven_speed", "rad/s", nominal=300.0, start=w2_0, description="w2")
-    v1 = b.state("driver_slip_parameter", "-", start=case.slip_parameter, description="v1")
-    v2 = b.state("driven_slip_parameter", "-", start=case.slip_parameter, description="v2")
-    th1 = b.state("driver_element_angle", "rad", start=_INITIAL_ELEMENT_ANGLE,
+        w1 = b.state("driver_speed", "rad/s", nominal=300.0, start=start["driver_speed"],
+                     description="w1")
+    w2 = b.state("driven_speed", "rad/s", nominal=300.0, start=start["driven_speed"],
+                 description="w2")
+    v1 = b.state("driver_slip_parameter", "-", start=start["driver_slip_parameter"],
+                 description="v1")
+    v2 = b.state("driven_slip_parameter", "-", start=start["driven_slip_parameter"],
+                 description="v2")
+    th1 = b.state("driver_element_angle", "rad", start=start["driver_element_angle"],
                   description="theta1 of the tracked element")
-    th2 = b.state("driven_element_angle", "rad", start=_INITIAL_ELEMENT_ANGLE,
+    th2 = b.state("driven_element_angle", "rad", start=start["driven_element_angle"],
                   description="theta2 of the tracked element")
-    t1 = b.state("driver_band_tension", "N", nominal=1e4, start=case.tension_ratio * t2_0,
+    t1 = b.state("driver_band_tension", "N", nominal=1e4, start=start["driver_band_tension"],
                  description="T1")
     q1 = b.state("driver_element_compression", "N", nominal=1e4,
-                 start=case.compression_ratio * q2_0, description="Q1")
-    t2 = b.state("driven_band_tension", "N", nominal=1e4, start=t2_0, description="T2")
-    q2 = b.state("driven_element_compression", "N", nominal=1e4, start=q2_0,
-                 description="Q2")
+                 start=start["driver_element_compression"], description="Q1")
+    t2 = b.state("driven_band_tension", "N", nominal=1e4, start=start["driven_band_tension"],
+                 description="T2")
+    q2 = b.state("driven_element_compression", "N", nominal=1e4,
+                 start=start["driven_element_compression"], description="Q2")
     locked = b.state("forced_steady_state", "-", start=0.0,
                      description="1 after a radius limit: radii frozen")
 
@@ -296,20 +329,19 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
                                default=case.driven_axial_force, bounds=force_bounds,
                                description="Fz2 commanded")
     if mode == "forces":
-        fz1_0 = _holding_driver_force(p, case, t2_0)
         actuators[1] = b.input("driver_axial_force_command", "N", nominal=1e4,
-                               default=fz1_0, bounds=force_bounds,
+                               default=start["driver_axial_force"], bounds=force_bounds,
                                description="Fz1 commanded")
     if mode == "driver_speed":
-        w1 = b.input("driver_speed", "rad/s", nominal=300.0, default=w1_0,
+        w1 = b.input("driver_speed", "rad/s", nominal=300.0, default=case.driver_speed,
                      bounds=(0.0, 2e3), description="w1 prescribed")
     forces = {}
     for j, command in actuators.items():
-        start = case.driven_axial_force if j == 2 else fz1_0
-        forces[j] = b.state(f"{'driven' if j == 2 else 'driver'}_axial_force", "N",
-                            nominal=1e4, start=start, description=f"Fz{j} at the sheave")
-        b.ode(f"{'driven' if j == 2 else 'driver'}_axial_force",
-              (command - forces[j]) / p.actuator_time_constant)
+        side = "driven" if j == 2 else "driver"
+        forces[j] = b.state(f"{side}_axial_force", "N", nominal=1e4,
+                            start=start[f"{side}_axial_force"],
+                            description=f"Fz{j} at the sheave")
+        b.ode(f"{side}_axial_force", (command - forces[j]) / p.actuator_time_constant)
 
     # -- geometry and kinematics ------------------------------------------------------------
     alpha1, alpha2 = geometry.wrap_angles(r1, r2, a)
@@ -486,16 +518,3 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     b.output("phase", cs.if_else(locked > 0.5, 2.0, cs.if_else(shifting, 1.0, 0.0)), "-",
              description="0 lag/stick, 1 shift, 2 forced steady state")
     return b.build()
-
-
-def _holding_driver_force(params: TransientVariatorParams, case: TransientCase,
-                          t2_0: float) -> float:
-    """Driver axial force at t = 0 from the driver's radial balance (thesis ``main.m``)."""
-    r1, r2 = case.primary_radius, case.secondary_radius
-    alpha1, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)
-    r1dot = -case.secondary_radial_velocity * alpha2 / alpha1
-    w1 = r2 * case.secondary_speed / r1
-    state = pulley_state(r1, r1dot, case.slip_parameter, w1, params)
-    t1, q1 = case.tension_ratio * t2_0, case.compression_ratio * case.secondary_compression
-    dn1 = radial_residual(t1, q1, 0.0, state, r1dot, params) / (2.0 * state.lambda_2)
-    return float(dn1 * alpha1 * state.axial_factor)
