@@ -19,6 +19,18 @@ from .parameters import (
     VehicleParams,
 )
 from .parameters.base import quantity
+from .parameters.clutch import ClutchParams, passenger_car_clutch
+from .parameters.engine import EngineParams, passenger_car_engine
+from .parameters.hydraulics import HydraulicsParams, passenger_car_hydraulics
+from .parameters.road import (
+    BrakeParams,
+    DrivelineLossParams,
+    RoadLoadParams,
+    TyreParams,
+    passenger_car_brakes,
+    passenger_car_tyre,
+)
+from .parameters.torque_converter import TorqueConverterParams, passenger_car_torque_converter
 
 RPM = math.pi / 30.0  # rad/s per rpm
 
@@ -30,6 +42,14 @@ class PassengerCar(Parameters):
     variator: VariatorParams
     vehicle: VehicleParams
     driveline: DrivelineParams
+    engine: EngineParams
+    torque_converter: TorqueConverterParams
+    clutch: ClutchParams
+    hydraulics: HydraulicsParams
+    tyre: TyreParams
+    brakes: BrakeParams
+    road: RoadLoadParams
+    driveline_loss: DrivelineLossParams
     engine_max_power: float = quantity("W", low=0.0, description="P_emax")
     engine_max_torque: float = quantity("N m", low=0.0, description="T_emax")
     stated_ratio_min: float = quantity("-", low=0.0, description="seed's lowest CVT ratio")
@@ -86,7 +106,11 @@ def passenger_car_variator(**changes: float) -> VariatorParams:
 
 
 def passenger_car(**variator_changes: float) -> PassengerCar:
-    """Seed 004's light passenger car with a dual-state CVT (Appendix A), SI units."""
+    """Seed 004's light passenger car with a dual-state CVT (Appendix A), SI units.
+
+    Component sets come from their parameter modules (``passenger_car_engine`` etc.), each
+    citing seed 004 where it gives a value and marking every other value as an assumption.
+    """
     return PassengerCar(
         variator=passenger_car_variator(**variator_changes),
         vehicle=VehicleParams(
@@ -102,6 +126,14 @@ def passenger_car(**variator_changes: float) -> PassengerCar:
             final_drive_efficiency=0.97,  # assumption: typical helical final drive
             wheel_inertia=3.2,  # assumption: four wheels at 0.8 kg m^2 each
         ),
+        engine=passenger_car_engine(),
+        torque_converter=passenger_car_torque_converter(),
+        clutch=passenger_car_clutch(),
+        hydraulics=passenger_car_hydraulics(),
+        tyre=passenger_car_tyre(),
+        brakes=passenger_car_brakes(),
+        road=RoadLoadParams(),
+        driveline_loss=DrivelineLossParams(),
         engine_max_power=56e3,
         engine_max_torque=115.0,
         stated_ratio_min=0.442,

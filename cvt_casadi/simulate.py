@@ -371,6 +371,8 @@ class _Run:
             if self.log is not None:  # forget what the failed attempt logged
                 del self.log.entries[n_logged:]
             if i1 - i0 == 1:
+                if self._subdivide(i0):
+                    return self._terminal_index() or i1
                 raise self._failure(i0, str(err)) from None
             self.stats["splits"] += 1
             mid = (i0 + i1) // 2
@@ -379,17 +381,46 @@ class _Run:
         terminal = self._terminal_index()
         return min(terminal, i1) if terminal is not None else i1
 
-    def _call(self, i0: int, i1: int, t_end: float | None = None) -> None:
-        """One integrator call over ``knots[i0..i1]`` (or ``[knots[i0], t_end]``)."""
+    def _subdivide(self, k: int, max_depth: int = 6) -> bool:
+        """Integrate grid interval ``k`` on a finer internal grid (2, 4, ... 64 pieces).
+
+        Some solver failures at an event are tied to where the event falls in the output
+        interval; restarting on a finer grid gets past them.  Returns True on success.
+        """
+        t0, t1 = self.plan.knots[k], self.plan.knots[k + 1]
+        for depth in range(1, max_depth + 1):
+            n_logged = len(self.log.entries) if self.log is not None else 0
+            try:
+                self._call(k, k + 1, times=np.linspace(t0, t1, 2**depth + 1))
+            except RuntimeError:
+                if self._terminal_index() is not None:
+                    return True
+                if self.log is not None:
+                    del self.log.entries[n_logged:]
+                continue
+            self.X[:, k + 1], self.Z[:, k + 1] = self.x_probe, self.z_probe
+            self.stats["subdivided"] = self.stats.get("subdivided", 0) + 1
+            return True
+        return False
+
+    def _call(self, i0: int, i1: int, t_end: float | None = None,
+              times: np.ndarray | None = None) -> None:
+        """One integrator call over ``knots[i0..i1]``.
+
+        With ``t_end`` (a probe over ``[knots[i0], t_end]``) or ``times`` (a finer grid inside
+        interval ``i0``) only the final state is kept, in ``self.x_probe``.
+        """
         model, plan = self.model, self.plan
-        grid = plan.knots[i0:i1 + 1] if t_end is None else np.array([plan.knots[i0], t_end])
+        if times is None and t_end is not None:
+            times = np.array([plan.knots[i0], t_end])
+        grid = plan.knots[i0:i1 + 1] if times is None else times
         integ, callback = _integrator(model, self.solver, grid, self.opts)
         if callback is not None:
             callback.record = self.log
         # column k drives the interval ending at grid[k]; column 0 belongs to the start time
         # (used by IDAS' consistent initialisation): give it the first interval's control
-        controls = (plan.controls[:, i0:i1 + 1] if t_end is None
-                    else plan.controls[:, [i0 + 1, i0 + 1]]).copy()
+        controls = (plan.controls[:, i0:i1 + 1] if times is None
+                    else np.repeat(plan.controls[:, [i0 + 1]], grid.size, axis=1))
         controls[:, 0] = controls[:, 1]
         x_start = self.X[:, i0] / self.x_nom
         if self.log is not None:
@@ -398,8 +429,8 @@ class _Run:
         n = grid.size
         xf = np.array(sol["xf"]).reshape(-1, n)[:model.nx] * self.x_nom[:, None]
         zf = _unscale(sol["zf"], self.z_nom, n)
-        if t_end is not None:
-            self.x_probe = xf[:, -1]
+        if times is not None:
+            self.x_probe, self.z_probe = xf[:, -1], zf[:, -1]
             return
         self.X[:, i0 + 1:i1 + 1], self.Z[:, i0 + 1:i1 + 1] = xf[:, 1:], zf[:, 1:]
         for key, value in integ.stats().items():

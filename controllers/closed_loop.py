@@ -1,0 +1,226 @@
+"""Baseline closed loop: driver, OOL ratio strategy, PI ratio control, clamping, lock-up.
+
+Everything is symbolic: the controller is a :class:`~cvt_casadi.model.Model` composed with the
+plant (:class:`~cvt_casadi.powertrain.Powertrain`), so a whole drive cycle is one integrator
+run.  The controller reads plant signals (``measured_*`` inputs) and writes the plant's command
+inputs; it uses only the components' formulas (engine map inverse, thrust ratio, clamping law,
+converter curves), never a re-typed copy of the physics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from cvt_casadi import cycles as cycle_data
+from cvt_casadi._math import smooth_abs, smooth_step
+from cvt_casadi.components import engine, hydraulics, torque_converter
+from cvt_casadi.components.engine import ool_speed_function
+from cvt_casadi.model import Model, ModelBuilder, compose
+from cvt_casadi.parameters import Parameters, quantity
+from cvt_casadi.powertrain import Powertrain
+from cvt_casadi.results import SimResult
+from cvt_casadi.simulate import TimeSeries, simulate
+
+from .clamping import ClampingSettings, secondary_force_command
+from .driver import DriverGains, force_demand
+from .lockup import LockupSettings, add_lockup_logic
+from .pi import (
+    RatioPIGains,
+    equilibrium_force,
+    primary_force_command,
+    proportional_force_gain,
+)
+from .strategies import StrategySettings, _smooth_clip, target_engine_speed, target_ratio
+
+RPM = math.pi / 30.0
+
+
+@dataclasses.dataclass(frozen=True)
+class EngineControlSettings(Parameters):
+    """Torque-based engine control, idle governor and dry-clutch launch."""
+
+    drivetrain_efficiency: float = quantity("-", low=0.1, high=1.0, default=0.9,
+                                            description="assumed for the torque demand")
+    idle_speed_gain: float = quantity("s/rad", low=0.0, low_inclusive=True, default=0.02,
+                                      description="idle governor throttle per rad/s")
+    idle_throttle: float = quantity("-", low=0.0, high=0.5, low_inclusive=True, default=0.02,
+                                    description="idle governor feedforward")
+    throttle_width: float = quantity("-", low=0.0, high=0.1, default=0.01,
+                                     description="smoothing of the throttle limits")
+    launch_speed: float = quantity("rad/s", low=0.0, default=1100 * RPM,
+                                   description="dry clutch: engine speed at half engagement")
+    launch_width: float = quantity("rad/s", low=0.0, default=150 * RPM,
+                                   description="dry clutch: engagement speed band")
+
+
+@dataclasses.dataclass(frozen=True)
+class BaselineSettings:
+    """All settings of the baseline controller (defaults are tuned for the seed 004 car)."""
+
+    driver: DriverGains = dataclasses.field(default_factory=DriverGains)
+    strategy: StrategySettings = dataclasses.field(default_factory=StrategySettings)
+    ratio: RatioPIGains = dataclasses.field(default_factory=RatioPIGains)
+    clamping: ClampingSettings = dataclasses.field(default_factory=ClampingSettings)
+    lockup: LockupSettings = dataclasses.field(default_factory=LockupSettings)
+    engine: EngineControlSettings = dataclasses.field(default_factory=EngineControlSettings)
+
+
+def _clip01(x: Any, width: float) -> Any:
+    return _smooth_clip(x, 0.0, 1.0, width)
+
+
+def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | None = None
+                        ) -> Model:
+    """The baseline controller as a Model (inputs: references and ``measured_*`` signals)."""
+    s = settings or BaselineSettings()
+    c, launch = powertrain.params, powertrain.launch
+    vpar, hyd, eng = c.variator, c.hydraulics, c.engine
+    b = ModelBuilder(f"baseline_controller_{launch}")
+    v_ref = b.input("reference_speed", "m/s", nominal=20.0)
+    a_ref = b.input("reference_acceleration", "m/s^2")
+    meas = {n: b.input(f"measured_{n}", u, nominal=nom) for n, u, nom in (
+        ("vehicle_speed", "m/s", 20.0), ("engine_speed", "rad/s", 300.0),
+        ("primary_speed", "rad/s", 300.0), ("secondary_speed", "rad/s", 300.0),
+        ("ratio", "-", 1.0), ("engine_torque", "N m", 100.0),
+        ("secondary_clamping_force", "N", 1e4), ("pump_torque", "N m", 10.0))}
+    v, w_e, w_p = meas["vehicle_speed"], meas["engine_speed"], meas["primary_speed"]
+    w_s, ratio, t_e = meas["secondary_speed"], meas["ratio"], meas["engine_torque"]
+
+    # driver (PI + feedforward) with a clamped integrator (anti-windup)
+    e_int = b.state("speed_error_integral", "m", nominal=1.0)
+    limit = s.driver.integral_limit
+    error = v_ref - v
+    b.ode("speed_error_integral",
+          error * (1.0 - smooth_step(e_int * error - 0.9 * limit * abs(error), 0.1)))
+    f_dem = force_demand(v_ref, a_ref, v, e_int, c, s.driver)
+
+    # launch-device torque multiplication seen by the controller
+    if launch == "torque_converter":
+        sr = torque_converter.speed_ratio(w_e, w_p, c.torque_converter)
+        tr = torque_converter.torque_ratio(sr, c.torque_converter)
+        engaged = add_lockup_logic(b, sr, v, s.lockup)
+        b.output("lockup_request", engaged, "-")
+        multiplication = tr + engaged * (1.0 - tr)
+    else:
+        b.output("clutch_request", smooth_step(w_e - s.engine.launch_speed,
+                                               s.engine.launch_width / 4.0), "-")
+        multiplication = 1.0
+
+    # engine torque demand -> throttle (inverse torque map), idle governor
+    i0, r_w = c.driveline.final_drive_ratio, c.vehicle.wheel_radius
+    drive = s.engine.drivetrain_efficiency * i0 * ratio * multiplication
+    t_dem = f_dem * r_w / drive + meas["pump_torque"]
+    # the inverse map is defined between the motoring and the full-load torque: clip first
+    t_low = engine.motoring_torque(w_e, eng) + 0.5
+    t_high = engine.full_load_torque(w_e, eng) - 0.5
+    t_dem = _smooth_clip(t_dem, t_low, t_high, 1.0)
+    th_torque = engine.throttle_for_torque(t_dem, w_e, eng)
+    th_idle = s.engine.idle_throttle + s.engine.idle_speed_gain * (eng.idle_speed - w_e)
+    width = s.engine.throttle_width
+    throttle = _clip01(0.5 * (th_torque + th_idle + smooth_abs(th_torque - th_idle, width)),
+                       width)
+    brake = _clip01(-f_dem * r_w / c.brakes.max_brake_torque, width)
+    b.output("throttle_request", throttle, "-")
+    b.output("brake_request", brake, "-")
+    b.output("force_demand", f_dem, "N", nominal=1e3)
+
+    # ratio strategy (OOL) and PI ratio control on the primary force
+    power = f_dem * v
+    w_target = target_engine_speed(power, ool_speed_function(eng), s.strategy)
+    i_target = target_ratio(w_target, w_s, vpar.ratio_limits, s.strategy)
+    t_prim = t_e * multiplication
+    f_eq = equilibrium_force(ratio, t_prim, meas["secondary_clamping_force"], vpar)
+    r_int = b.state("ratio_error_integral", "s", nominal=1.0)
+    f_p_cmd = primary_force_command(i_target, ratio, r_int, f_eq, w_p, vpar, s.ratio)
+    p_p_cmd = hydraulics.pressure_for_force(f_p_cmd, hyd.primary_piston_area,
+                                            hyd.primary_centrifugal_coefficient, w_p, 0.0)
+    p_p_sat = hydraulics.saturated_command(p_p_cmd, hyd)
+    # back-calculation anti-windup: the force the valve cannot deliver, in ratio units
+    # (divided by the proportional gain), pulls the integral back
+    k_force = proportional_force_gain(w_p, vpar, s.ratio)
+    unmet = (p_p_sat - p_p_cmd) * hyd.primary_piston_area / k_force
+    b.ode("ratio_error_integral", (i_target - ratio) - s.ratio.anti_windup * unmet)
+    b.output("target_engine_speed", w_target, "rad/s", nominal=300.0)
+    b.output("target_ratio", i_target, "-")
+    b.output("primary_pressure_request", p_p_cmd, "Pa", nominal=1e6)
+
+    # conventional clamping with a safety factor on the estimated primary torque
+    # downshift assist: when the primary force is at its floor (zero pressure) and the
+    # ratio loop still asks for less, raise the secondary force so kappa F_s - F_p grows
+    f_p_floor = hydraulics.clamping_force(0.0, hyd.primary_piston_area,
+                                          hyd.primary_centrifugal_coefficient, w_p, 0.0)
+    kappa = f_eq / meas["secondary_clamping_force"]
+    f_s_shift = (f_p_floor + (f_eq - f_p_cmd)) / kappa
+    f_s_safe = secondary_force_command(t_prim, ratio, vpar, s.clamping)
+    f_s_cmd = 0.5 * (f_s_safe + f_s_shift + smooth_abs(f_s_safe - f_s_shift, 200.0))
+    b.output("secondary_force_request", f_s_cmd, "N", nominal=1e4)
+    b.output("secondary_pressure_request",
+             hydraulics.pressure_for_force(f_s_cmd, hyd.secondary_piston_area,
+                                           hyd.secondary_centrifugal_coefficient, w_s,
+                                           hyd.secondary_spring_force), "Pa", nominal=1e6)
+    return b.build()
+
+
+def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | None = None
+                         ) -> Model:
+    """Plant and baseline controller composed into one Model (inputs: references, grade)."""
+    controller = baseline_controller(powertrain, settings)
+    connections = {f"measured_{n}": n for n in (
+        "vehicle_speed", "engine_speed", "primary_speed", "secondary_speed", "ratio",
+        "engine_torque", "secondary_clamping_force", "pump_torque")}
+    connections.update(throttle="throttle_request", brake="brake_request",
+                       primary_pressure_command="primary_pressure_request",
+                       secondary_pressure_command="secondary_pressure_request")
+    if powertrain.launch == "torque_converter":
+        connections["lockup_command"] = "lockup_request"
+    else:
+        connections["clutch_command"] = "clutch_request"
+    return compose(f"closed_loop_{powertrain.launch}", [powertrain.model, controller],
+                   connections)
+
+
+def reference_inputs(cycle: cycle_data.DriveCycle) -> dict[str, TimeSeries]:
+    """Reference speed and acceleration of a cycle as continuous piecewise-linear series.
+
+    The acceleration is the central-difference derivative at the samples, linear between them
+    (continuous, so the integrator never restarts on it).
+    """
+    return {"reference_speed": TimeSeries(cycle.time, cycle.speed),
+            "reference_acceleration": TimeSeries(cycle.time,
+                                                 np.gradient(cycle.speed, cycle.time))}
+
+
+def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
+              settings: BaselineSettings | None = None, output_step: float = 1.0,
+              rtol: float = 1e-5, atol: float = 1e-5, grade: Any = 0.0,
+              model: Model | None = None) -> SimResult:
+    """Simulate the baseline closed loop over a drive cycle in one integrator run.
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its initial state: standing, engine at idle).
+    cycle : DriveCycle or str
+        A cycle or the name of a packaged one (``cvt_casadi.cycles.names()``).
+    output_step : float
+        Output grid step [s].
+    grade : float or TimeSeries
+        Road grade [rad].
+    model : Model, optional
+        A prebuilt :func:`baseline_closed_loop` (to reuse across runs).
+    """
+    if isinstance(cycle, str):
+        cycle = cycle_data.load(cycle)
+    if not output_step > 0:
+        raise ValueError(f"output_step = {output_step!r} s is out of range: must be > 0")
+    model = model or baseline_closed_loop(powertrain, settings)
+    n = round(cycle.duration / output_step)
+    t = np.linspace(cycle.time[0], cycle.time[0] + n * output_step, n + 1)
+    inputs: dict[str, Any] = dict(reference_inputs(cycle), grade=grade)
+    res = simulate(model, t, inputs=inputs, rtol=rtol, atol=atol)
+    res.cycle = cycle
+    return res

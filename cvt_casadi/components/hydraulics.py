@@ -1,0 +1,208 @@
+"""Hydraulic actuation of the variator (seed 004 section 3.5.1, Fig. 2a; DESIGN.md section 4).
+
+States: primary and secondary cylinder pressures ``p_p``, ``p_s`` [Pa].  Inputs: pressure
+commands of the ratio control valve (primary) and the clamping-force control valve
+(secondary), pulley speeds (centrifugal oil pressure) and the engine speed (pump).
+
+* Valves: first-order lag ``tau dp/dt = sat(p_cmd) - p`` (seed 004 keeps both valves of the
+  AMESim unit; their dynamics are lumped into one time constant each).  ``sat`` is a smooth
+  saturation to ``[0, p_max]`` that stays strictly inside the interval, so a pressure that
+  starts inside stays inside.
+* Clamping force ``F = p A + c w^2 + F_spring`` (DESIGN.md section 4): piston force,
+  centrifugal pressure of the rotating oil (``c`` from
+  :func:`~cvt_casadi.parameters.hydraulics.centrifugal_coefficient`), return spring (secondary
+  only; its stroke dependence is neglected).
+* Line pressure: the regulator keeps ``p_line = max(p_p, p_s) + margin``, bounded by the
+  relief valve at ``p_max`` (both smoothed).
+* Pump: fixed displacement ``V`` on the engine shaft.  Torque
+  ``T = V p_line / eta_m + T_drag sign(w_e)``, power ``P = T w_e``, delivered hydraulic power
+  ``P_h = eta_v V w_e p_line <= P`` (for ``w_e >= 0``; the engine does not run backwards).
+  The flow beyond the cylinders' demand is spilled by the regulator: the pump power is set by
+  the line pressure, which is what clamping-force optimisation saves.
+
+Smoothing widths (in :class:`~cvt_casadi.parameters.hydraulics.HydraulicsParams`):
+``pressure_width`` for the saturation and the maximum, ``pump_speed_width`` for the sign of
+the engine speed in the drag torque.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .._math import backend, smooth_abs
+from ..model import Model, ModelBuilder
+from ..parameters.hydraulics import HydraulicsParams
+
+PRESSURE_NOMINAL = 1.0e6  # Pa
+FORCE_NOMINAL = 1.0e4  # N
+SPEED_NOMINAL = 300.0  # rad/s
+TORQUE_NOMINAL = 5.0  # N m, pump torque
+POWER_NOMINAL = 1.0e3  # W, pump power
+
+
+def smooth_clamp(x: Any, low: Any, high: Any, width: Any) -> Any:
+    """Smooth saturation of ``x`` to ``[low, high]``.
+
+    ``0.5 (low + high + sqrt((x - low)^2 + w^2) - sqrt((x - high)^2 + w^2))``: increasing
+    in ``x``, strictly inside ``(low, high)``, within ``w / 2`` of the hard clamp and within
+    ``w^2 / (4 d)`` of ``x`` at a distance ``d`` from both bounds.
+    """
+    return 0.5 * (low + high + smooth_abs(x - low, width) - smooth_abs(x - high, width))
+
+
+def saturated_command(command: Any, p: HydraulicsParams) -> Any:
+    """Pressure command smoothly saturated to ``[0, max_pressure]`` [Pa]."""
+    return smooth_clamp(command, 0.0, p.max_pressure, p.pressure_width)
+
+
+def pressure_rate(pressure: Any, command: Any, time_constant: Any, p: HydraulicsParams) -> Any:
+    """Rate of a cylinder pressure behind its control valve, ``dp/dt`` [Pa/s].
+
+    ``(sat(command) - pressure) / time_constant`` (first-order valve, see module docstring).
+
+    Parameters
+    ----------
+    pressure : float or casadi expression
+        Cylinder pressure [Pa].
+    command : float or casadi expression
+        Pressure command [Pa]; any value, saturated to ``[0, max_pressure]``.
+    time_constant : float or casadi expression
+        Valve time constant [s].
+    p : HydraulicsParams
+        Parameters (``max_pressure``, ``pressure_width``).
+    """
+    return (saturated_command(command, p) - pressure) / time_constant
+
+
+def clamping_force(pressure: Any, area: Any, centrifugal_coefficient: Any, speed: Any,
+                   spring_force: Any = 0.0) -> Any:
+    """Axial clamping force of a pulley cylinder ``F = p A + c w^2 + F_spring`` [N].
+
+    Parameters
+    ----------
+    pressure : float or casadi expression
+        Cylinder pressure [Pa] (relative to the supply at the shaft axis).
+    area : float or casadi expression
+        Piston area [m^2].
+    centrifugal_coefficient : float or casadi expression
+        ``c`` [N s^2/rad^2] of the rotating oil.
+    speed : float or casadi expression
+        Pulley speed [rad/s].
+    spring_force : float or casadi expression
+        Return-spring force [N].
+    """
+    return pressure * area + centrifugal_coefficient * speed * speed + spring_force
+
+
+def pressure_for_force(force: Any, area: Any, centrifugal_coefficient: Any, speed: Any,
+                       spring_force: Any = 0.0) -> Any:
+    """Cylinder pressure that gives the clamping force ``force``: inverse of
+    :func:`clamping_force`, ``p = (F - c w^2 - F_spring) / A`` [Pa] (not saturated)."""
+    return (force - centrifugal_coefficient * speed * speed - spring_force) / area
+
+
+def line_pressure(primary_pressure: Any, secondary_pressure: Any, p: HydraulicsParams) -> Any:
+    """Line pressure ``min(max(p_p, p_s) + margin, p_max)``, smoothed [Pa].
+
+    The smooth maximum ``0.5 (p_p + p_s + sqrt((p_p - p_s)^2 + w^2))`` is never below the
+    larger pressure; the result is smoothly clamped to ``[0, max_pressure]``.
+    """
+    larger = 0.5 * (primary_pressure + secondary_pressure
+                    + smooth_abs(primary_pressure - secondary_pressure, p.pressure_width))
+    return smooth_clamp(larger + p.line_pressure_margin, 0.0, p.max_pressure, p.pressure_width)
+
+
+def pump_flow(engine_speed: Any, p: HydraulicsParams) -> Any:
+    """Delivered pump flow ``Q = eta_v V w_e`` [m^3/s]."""
+    return p.pump_volumetric_efficiency * p.pump_displacement * engine_speed
+
+
+def pump_torque(line_pressure: Any, engine_speed: Any, p: HydraulicsParams) -> Any:
+    """Pump torque drawn from the engine ``T = V p_line / eta_m + T_drag tanh(w_e / w_0)``
+    [N m] (``w_0 = pump_speed_width``)."""
+    m = backend(line_pressure, engine_speed)
+    return (p.pump_displacement * line_pressure / p.pump_mechanical_efficiency
+            + p.pump_drag_torque * m.tanh(engine_speed / p.pump_speed_width))
+
+
+def pump_power(line_pressure: Any, engine_speed: Any, p: HydraulicsParams) -> Any:
+    """Mechanical pump power taken from the engine ``T w_e`` [W]."""
+    return pump_torque(line_pressure, engine_speed, p) * engine_speed
+
+
+def pump_hydraulic_power(line_pressure: Any, engine_speed: Any, p: HydraulicsParams) -> Any:
+    """Hydraulic power delivered at line pressure ``p_line Q`` [W]; ``<= pump_power`` for
+    ``w_e >= 0`` (efficiency ``eta_v eta_m`` without drag)."""
+    return line_pressure * pump_flow(engine_speed, p)
+
+
+def hydraulics_model(params: HydraulicsParams, *, symbolic: tuple[str, ...] = (),
+                     name: str = "hydraulics", symbol_type: str = "SX",
+                     initial_primary_pressure: float = 0.0,
+                     initial_secondary_pressure: float = 0.0) -> Model:
+    """Build the hydraulic actuation as a :class:`~cvt_casadi.model.Model`.
+
+    Parameters
+    ----------
+    params : HydraulicsParams
+        Numeric parameters.
+    symbolic : tuple of str
+        Fields of ``params`` that become model parameters (e.g. ``("max_pressure",)``).
+    name : str
+        Model name.
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+    initial_primary_pressure, initial_secondary_pressure : float
+        Start values of the pressure states [Pa], within ``[0, max_pressure]``.
+
+    Returns
+    -------
+    Model
+        States ``primary_pressure``, ``secondary_pressure`` [Pa]; inputs
+        ``primary_pressure_command``, ``secondary_pressure_command`` [Pa] (any value, saturated
+        smoothly), ``primary_speed``, ``secondary_speed``, ``engine_speed`` [rad/s]; outputs
+        ``primary_clamping_force``, ``secondary_clamping_force`` [N], ``line_pressure`` [Pa],
+        ``pump_torque`` [N m], ``pump_power``, ``pump_hydraulic_power`` [W].
+    """
+    for label, value in (("initial_primary_pressure", initial_primary_pressure),
+                         ("initial_secondary_pressure", initial_secondary_pressure)):
+        if not 0.0 <= value <= params.max_pressure:
+            raise ValueError(f"{label} = {value!r} Pa is out of range: must be within "
+                             f"[0, max_pressure = {params.max_pressure:g}]")
+    b = ModelBuilder(name, symbol_type)
+    p = b.parameters_from(params, symbolic)
+    p_p = b.state("primary_pressure", "Pa", nominal=PRESSURE_NOMINAL,
+                  start=initial_primary_pressure, description="primary cylinder pressure")
+    p_s = b.state("secondary_pressure", "Pa", nominal=PRESSURE_NOMINAL,
+                  start=initial_secondary_pressure, description="secondary cylinder pressure")
+    cmd_p = b.input("primary_pressure_command", "Pa", nominal=PRESSURE_NOMINAL,
+                    description="ratio control valve command (primary pressure)")
+    cmd_s = b.input("secondary_pressure_command", "Pa", nominal=PRESSURE_NOMINAL,
+                    description="clamping-force control valve command (secondary pressure)")
+    w_p = b.input("primary_speed", "rad/s", nominal=SPEED_NOMINAL,
+                  description="primary pulley speed")
+    w_s = b.input("secondary_speed", "rad/s", nominal=SPEED_NOMINAL,
+                  description="secondary pulley speed")
+    w_e = b.input("engine_speed", "rad/s", nominal=SPEED_NOMINAL,
+                  description="engine (pump) speed")
+
+    b.ode("primary_pressure", pressure_rate(p_p, cmd_p, p.primary_valve_time_constant, p))
+    b.ode("secondary_pressure", pressure_rate(p_s, cmd_s, p.secondary_valve_time_constant, p))
+
+    p_line = line_pressure(p_p, p_s, p)
+    b.output("primary_clamping_force",
+             clamping_force(p_p, p.primary_piston_area, p.primary_centrifugal_coefficient, w_p),
+             "N", nominal=FORCE_NOMINAL, description="p_p A_p + c_p w_p^2")
+    b.output("secondary_clamping_force",
+             clamping_force(p_s, p.secondary_piston_area, p.secondary_centrifugal_coefficient,
+                            w_s, p.secondary_spring_force),
+             "N", nominal=FORCE_NOMINAL, description="p_s A_s + c_s w_s^2 + F_spring")
+    b.output("line_pressure", p_line, "Pa", nominal=PRESSURE_NOMINAL,
+             description="min(max(p_p, p_s) + margin, p_max)")
+    b.output("pump_torque", pump_torque(p_line, w_e, p), "N m", nominal=TORQUE_NOMINAL,
+             description="pump torque drawn from the engine")
+    b.output("pump_power", pump_power(p_line, w_e, p), "W", nominal=POWER_NOMINAL,
+             description="mechanical pump power T_pump w_e")
+    b.output("pump_hydraulic_power", pump_hydraulic_power(p_line, w_e, p), "W",
+             nominal=POWER_NOMINAL, description="p_line x delivered flow")
+    return b.build()

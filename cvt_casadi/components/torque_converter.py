@@ -1,0 +1,237 @@
+"""Torque converter with lock-up clutch (seed 004 eqs. 2-4, section 3.5.2; DESIGN.md section 4).
+
+Convention: speed ratio ``SR = w_t / w_i`` (turbine over impeller).  Seed 004 eq. 3 writes
+``SR = w_i / w_t``; this module uses the reciprocal, the usual one, so stall is ``SR = 0``,
+the coupling point lies below 1 and overrun (the wheels driving the engine) is ``SR > 1``.
+
+* Capacity factor ``K(SR) = w_i / sqrt(T_i)`` [rad/s/(N m)^0.5] (seed 004 eq. 2), i.e.
+  ``T_i = w_i^2 / K^2``.
+* Torque ratio ``TR(SR) = T_t / T_i`` (seed 004 eq. 4).
+* Lock-up clutch in parallel with the converter, with its own command in ``[0, 1]`` (seed 004
+  section 3.5.2: locked at the coupling point, unlocked below about 15 km/h; that logic is a
+  controller and lives elsewhere).
+
+Both curves are written in the converter slip ``s = (w_i - w_t) / w_ref`` with the reference
+speed ``w_ref = max(|w_i|, |w_t|)`` (smoothed): ``s = 1 - SR`` in drive, ``s = 1/SR - 1`` in
+overrun, ``|s| <= 2`` for any pair of speeds.  Then ``T_i = w_ref^2 phi(s)``:
+
+* drive (``s > 0``): ``phi = tanh(s / s_K) / tanh(1 / s_K) / K_0^2``, so ``K(0) = K_0``
+  exactly, ``K`` rises towards coupling and to infinity at ``SR = 1``, where the converter
+  transmits no torque;
+* overrun (``s < 0``): the turbine drives the impeller, ``T_i = -w_t^2 tanh(|s| / s_K) /
+  tanh(1 / s_K) / K_o^2`` (engine braking); ``K_o`` is reached with the impeller at rest;
+* the two amplitudes are blended over ``direction_width`` in ``s``; ``phi`` is odd in sign
+  and linear through ``s = 0``, so the torque is smooth across ``SR = 1``.
+
+Written this way the torques are smooth (C-infinity) and bounded for every pair of speeds,
+including a stalled or reversed impeller: no division by a speed that can vanish (``w_ref``
+is at least ``speed_width``).  ``TR(s) = 1 + a (r(s - s_c) - r(-s_c))`` with the smooth ramp
+``r`` (width ``coupling_width``) and ``s_c = 1 - SR_c``: ``TR(0) = TR_0`` exactly, ``TR = 1``
+exactly at ``SR = 1``, ``TR -> 1`` above the coupling point (exponentially) and in overrun
+(where the stator freewheels and the converter is a fluid coupling).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .._math import backend, smooth_abs, smooth_step
+from ..model import Model, ModelBuilder
+from ..parameters.torque_converter import TorqueConverterParams
+
+SPEED_NOMINAL = 300.0  # rad/s, scale of shaft speeds
+TORQUE_NOMINAL = 100.0  # N m, scale of torques
+POWER_NOMINAL = 3.0e4  # W, scale of powers
+_RAMP_CUT = 36.0  # log1p(exp(y)) = y to double precision beyond this (exp(-36) = 2e-16)
+
+
+def smooth_ramp(x: Any, width: Any) -> Any:
+    """Smooth ramp ``max(x, 0)``: ``(width / 2) ln(1 + exp(2 x / width))``.
+
+    The integral of :func:`~cvt_casadi._math.smooth_step` (same ``width``); exceeds
+    ``max(x, 0)`` by at most ``width ln(2) / 2`` (at ``x = 0``) and approaches it
+    exponentially.  Overflow-free for any ``x``.
+    """
+    m = backend(x, width)
+    y = 2.0 * x / width
+    return 0.5 * width * (m.log1p(m.exp(m.fmin(y, _RAMP_CUT))) + m.fmax(y - _RAMP_CUT, 0.0))
+
+
+def _slip_of_speed_ratio(speed_ratio: Any) -> Any:
+    """Converter slip ``s = (1 - SR) / max(1, |SR|)`` of a speed ratio (``w_i > 0``)."""
+    m = backend(speed_ratio)
+    return (1.0 - speed_ratio) / m.fmax(1.0, m.fabs(speed_ratio))
+
+
+def _capacity_coefficient(slip: Any, params: TorqueConverterParams) -> Any:
+    """``phi(s) = T_i / w_ref^2`` [N m s^2/rad^2]: ``1/K^2`` in drive, ``-1/K_o^2``-scaled
+    in overrun (seed 004 eq. 2 solved for ``T_i``)."""
+    m = backend(slip, params.capacity_slip_scale)
+    scale = params.capacity_slip_scale
+    shape = m.tanh(slip / scale) / m.tanh(1.0 / scale)
+    drive = smooth_step(slip, params.direction_width)
+    return shape * (drive / params.stall_capacity_factor**2
+                    + (1.0 - drive) / params.overrun_capacity_factor**2)
+
+
+def _torque_ratio_of_slip(slip: Any, params: TorqueConverterParams) -> Any:
+    """``TR(s) = 1 + a (r(s - s_c) - r(-s_c))``, ``a`` such that ``TR(1) = TR_0`` (eq. 4)."""
+    s_c = 1.0 - params.coupling_speed_ratio
+    width = params.coupling_width
+    base = smooth_ramp(-s_c, width)
+    gain = (params.stall_torque_ratio - 1.0) / (smooth_ramp(1.0 - s_c, width) - base)
+    return 1.0 + gain * (smooth_ramp(slip - s_c, width) - base)
+
+
+def torque_ratio(speed_ratio: Any, params: TorqueConverterParams) -> Any:
+    """Torque ratio ``TR(SR) = T_t / T_i`` [-] (seed 004 eq. 4), ``SR = w_t / w_i``.
+
+    ``TR(0) = stall_torque_ratio``, falling almost linearly to 1 at the coupling point
+    ``coupling_speed_ratio`` (kink rounded over ``coupling_width``), exactly 1 at ``SR = 1``
+    and 1 (to within about ``1e-4``) in overrun.  ``TR >= 1`` for ``SR <= 1``.
+    """
+    return _torque_ratio_of_slip(_slip_of_speed_ratio(speed_ratio), params)
+
+
+def capacity_factor(speed_ratio: Any, params: TorqueConverterParams) -> Any:
+    """Capacity factor ``K(SR) = w_i / sqrt(|T_i|)`` [rad/s/(N m)^0.5] (seed 004 eq. 2).
+
+    ``K(0) = stall_capacity_factor``; ``K`` rises towards the coupling point and is infinite
+    at ``SR = 1`` (no torque).  In overrun (``SR > 1``) the impeller torque is negative and
+    ``K`` is taken of its magnitude; ``w_t / sqrt(|T_i|)`` tends to
+    ``overrun_capacity_factor`` as ``SR -> inf`` (impeller at rest).
+    """
+    m = backend(speed_ratio)
+    coefficient = _capacity_coefficient(_slip_of_speed_ratio(speed_ratio), params)
+    return 1.0 / (m.fmax(1.0, m.fabs(speed_ratio)) * m.sqrt(m.fabs(coefficient)))
+
+
+def speed_ratio(impeller_speed: Any, turbine_speed: Any, params: TorqueConverterParams) -> Any:
+    """Speed ratio ``SR = w_t / w_i`` [-] with a regularised denominator.
+
+    ``SR = w_t w_i / (w_i^2 + w_0^2)``, ``w_0 = speed_width``: equal to ``w_t / w_i`` within
+    ``(w_0 / w_i)^2`` relative, and 0 (not infinite) with the impeller at rest.
+    """
+    return (turbine_speed * impeller_speed
+            / (impeller_speed * impeller_speed + params.speed_width**2))
+
+
+def reference_speed(impeller_speed: Any, turbine_speed: Any,
+                    params: TorqueConverterParams) -> Any:
+    """Smooth ``max(|w_i|, |w_t|)`` [rad/s]; at least ``speed_width``."""
+    width = params.speed_width
+    a, b = smooth_abs(impeller_speed, width), smooth_abs(turbine_speed, width)
+    return 0.5 * (a + b + smooth_abs(a - b, width))
+
+
+def converter_slip(impeller_speed: Any, turbine_speed: Any,
+                   params: TorqueConverterParams) -> Any:
+    """Converter slip ``s = (w_i - w_t) / max(|w_i|, |w_t|)`` [-] (smoothed), ``|s| <= 2``.
+
+    ``1 - SR`` in drive, ``1/SR - 1`` in overrun; 0 at ``SR = 1``, 1 at stall.
+    """
+    return (impeller_speed - turbine_speed) / reference_speed(impeller_speed, turbine_speed,
+                                                              params)
+
+
+def converter_torques(impeller_speed: Any, turbine_speed: Any,
+                      params: TorqueConverterParams) -> tuple[Any, Any]:
+    """Hydrodynamic impeller and turbine torques ``(T_i, T_t)`` [N m] (seed 004 eqs. 2-4).
+
+    ``T_i`` loads the impeller (positive in drive: the engine pushes the oil), ``T_t`` drives
+    the turbine (positive in drive).  ``T_i = w_ref^2 phi(s)`` (``= w_i^2 / K(SR)^2`` in
+    drive), ``T_t = TR(s) T_i``; both are zero at ``SR = 1`` and negative in overrun (engine
+    braking).  Smooth and bounded for all speeds, the impeller at rest or reversed included.
+    """
+    ref = reference_speed(impeller_speed, turbine_speed, params)
+    slip = (impeller_speed - turbine_speed) / ref
+    impeller_torque = ref * ref * _capacity_coefficient(slip, params)
+    return impeller_torque, _torque_ratio_of_slip(slip, params) * impeller_torque
+
+
+def lockup_torque(command: Any, slip_speed: Any, params: TorqueConverterParams) -> Any:
+    """Lock-up clutch torque from impeller to turbine side [N m].
+
+    Regularised Coulomb friction ``u T_lu,max tanh((w_i - w_t) / width)`` (seed 004 section
+    3.5.2: lock-up clutch in parallel), ``u = command`` in ``[0, 1]`` (fraction of the apply
+    pressure), ``slip_speed = w_i - w_t`` [rad/s], ``width = lockup_slip_width``.  Odd in the
+    slip, bounded by ``u T_lu,max``; a locked clutch keeps a residual slip of
+    ``width * atanh(T / (u T_lu,max))``.
+    """
+    m = backend(command, slip_speed)
+    return (command * params.lockup_capacity
+            * m.tanh(slip_speed / params.lockup_slip_width))
+
+
+def torque_converter_model(params: TorqueConverterParams, *, symbolic: tuple[str, ...] = (),
+                           name: str = "torque_converter", symbol_type: str = "SX",
+                           initial_impeller_speed: float = 84.0,
+                           initial_turbine_speed: float = 0.0) -> Model:
+    """Standalone torque converter with lock-up clutch as a :class:`~cvt_casadi.model.Model`.
+
+    ``J_i dw_i/dt = T_drive - T_i - T_lu`` and ``J_t dw_t/dt = T_t + T_lu - T_load``.
+
+    Parameters
+    ----------
+    params : TorqueConverterParams
+        Numeric parameters.
+    symbolic : tuple of str
+        Parameter fields that become model parameters.
+    name : str
+        Model name.
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+    initial_impeller_speed, initial_turbine_speed : float
+        Start values of the shaft speeds [rad/s] (default: idle, about 800 rpm, at rest).
+
+    Returns
+    -------
+    Model
+        States ``impeller_speed``, ``turbine_speed`` [rad/s]; inputs
+        ``impeller_drive_torque``, ``turbine_load_torque`` [N m], ``lockup_command`` [-] in
+        ``[0, 1]``; outputs: speed ratio, slip, torques, powers and kinetic energy.
+    """
+    b = ModelBuilder(name, symbol_type)
+    p = b.parameters_from(params, symbolic)
+    w_i = b.state("impeller_speed", "rad/s", nominal=SPEED_NOMINAL,
+                  start=initial_impeller_speed, description="impeller (engine side) speed")
+    w_t = b.state("turbine_speed", "rad/s", nominal=SPEED_NOMINAL,
+                  start=initial_turbine_speed, description="turbine (transmission side) speed")
+    t_drive = b.input("impeller_drive_torque", "N m", nominal=TORQUE_NOMINAL,
+                      description="torque driving the impeller (engine)")
+    t_load = b.input("turbine_load_torque", "N m", nominal=TORQUE_NOMINAL,
+                     description="load torque on the turbine shaft")
+    command = b.input("lockup_command", "-", bounds=(0.0, 1.0),
+                      description="lock-up clutch apply command (0 open, 1 full)")
+
+    t_i, t_t = converter_torques(w_i, w_t, p)
+    slip_speed = w_i - w_t
+    t_lu = lockup_torque(command, slip_speed, p)
+    b.ode("impeller_speed", (t_drive - t_i - t_lu) / p.impeller_inertia)
+    b.ode("turbine_speed", (t_t + t_lu - t_load) / p.turbine_inertia)
+
+    slip = converter_slip(w_i, w_t, p)
+    b.output("speed_ratio", speed_ratio(w_i, w_t, p), "-", description="SR = w_t / w_i")
+    b.output("converter_slip", slip, "-", description="s = (w_i - w_t) / max(|w_i|, |w_t|)")
+    b.output("converter_torque_ratio", _torque_ratio_of_slip(slip, p), "-",
+             description="TR = T_t / T_i")
+    b.output("impeller_torque", t_i, "N m", nominal=TORQUE_NOMINAL,
+             description="hydrodynamic torque loading the impeller")
+    b.output("turbine_torque", t_t, "N m", nominal=TORQUE_NOMINAL,
+             description="hydrodynamic torque driving the turbine")
+    b.output("lockup_torque", t_lu, "N m", nominal=TORQUE_NOMINAL,
+             description="lock-up clutch torque, impeller to turbine")
+    b.output("lockup_slip_speed", slip_speed, "rad/s", nominal=10.0,
+             description="w_i - w_t")
+    b.output("drive_power", t_drive * w_i, "W", nominal=POWER_NOMINAL,
+             description="power into the impeller shaft")
+    b.output("load_power", t_load * w_t, "W", nominal=POWER_NOMINAL,
+             description="power out of the turbine shaft")
+    b.output("converter_loss_power", t_i * w_i - t_t * w_t, "W", nominal=POWER_NOMINAL,
+             description="hydrodynamic loss T_i w_i - T_t w_t")
+    b.output("lockup_loss_power", t_lu * slip_speed, "W", nominal=POWER_NOMINAL,
+             description="lock-up friction loss T_lu (w_i - w_t)")
+    b.output("converter_kinetic_energy",
+             0.5 * p.impeller_inertia * w_i**2 + 0.5 * p.turbine_inertia * w_t**2, "J",
+             nominal=1e3, description="rotational energy of impeller and turbine")
+    return b.build()
