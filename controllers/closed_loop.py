@@ -183,6 +183,14 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
                    connections)
 
 
+def closed_loop_with_kpis(powertrain: Powertrain, settings: BaselineSettings | None = None
+                          ) -> Model:
+    """:func:`baseline_closed_loop` with the integrals the KPIs and energy balance use."""
+    from .kpi import with_kpi_integrals
+
+    return with_kpi_integrals(baseline_closed_loop(powertrain, settings), powertrain.launch)
+
+
 def reference_inputs(cycle: cycle_data.DriveCycle) -> dict[str, TimeSeries]:
     """Reference speed and acceleration of a cycle as continuous piecewise-linear series.
 
@@ -211,13 +219,14 @@ def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
     grade : float or TimeSeries
         Road grade [rad].
     model : Model, optional
-        A prebuilt :func:`baseline_closed_loop` (to reuse across runs).
+        A prebuilt closed loop (default: :func:`baseline_closed_loop` with the KPI integrals
+        of :func:`controllers.kpi.with_kpi_integrals`); build it once to reuse across runs.
     """
     if isinstance(cycle, str):
         cycle = cycle_data.load(cycle)
     if not output_step > 0:
         raise ValueError(f"output_step = {output_step!r} s is out of range: must be > 0")
-    model = model or baseline_closed_loop(powertrain, settings)
+    model = model or closed_loop_with_kpis(powertrain, settings)
     n = round(cycle.duration / output_step)
     t = np.linspace(cycle.time[0], cycle.time[0] + n * output_step, n + 1)
     inputs: dict[str, Any] = dict(reference_inputs(cycle), grade=grade)

@@ -639,3 +639,36 @@ def compose(name: str, models: Sequence[Model], connections: Mapping[str, str],
                     e.terminal, e.description) for m in models for e in m.events]
     return Model(name, models[0].symbol_type, signals, symbols, ode=ode, alg=alg, outputs=outputs,
                  events=events)
+
+
+def with_integrals(model: Model, integrals: Mapping[str, str], *, nominal: float = 1.0,
+                   name: str | None = None) -> Model:
+    """Add states that integrate named signals: ``d(new)/dt = signal``, starting at 0.
+
+    Parameters
+    ----------
+    model : Model
+        Any model.
+    integrals : mapping of str to str
+        ``{new_state_name: signal_name}``; the signal is an output, state or algebraic
+        variable of ``model``.  The new state's unit is the signal's unit times s (written
+        ``"<unit> s"``; ``"W s"`` for a power is an energy in J).
+    nominal : float
+        Nominal value of the new states (used for integrator scaling).
+
+    Returns
+    -------
+    Model
+        ``model`` composed with an integrator bank (for energies, fuel mass, distance, ...).
+    """
+    b = ModelBuilder(f"{model.name}_integrals", model.symbol_type)
+    connections = {}
+    for state, signal in integrals.items():
+        unit = model.signal(signal).unit
+        b.state(state, f"{unit} s", nominal=nominal, start=0.0,
+                description=f"integral of {signal}")
+        rate = b.input(f"{state}_rate", unit)
+        b.ode(state, rate)
+        connections[f"{state}_rate"] = signal
+    return compose(name or model.name, [model, b.build()], connections,
+                   keep_connected_inputs=False)

@@ -100,6 +100,10 @@ def passenger_car_variator(**changes: float) -> VariatorParams:
         # assumption: kappa = i^(0.5 tau), i.e. thrust ratio 1.56 at full load in low and
         # 0.66 in overdrive; a fit of the qualitative CMM result (seed 003) pending the map
         thrust_ratio_coefficient=0.5,
+        # numerical setting: slip and shift rate use |w_p| smoothed over 10 rad/s (~100 rpm),
+        # so a primary pulley at standstill (dry-clutch launch) is not a stiff stick law
+        # operating beyond the traction peak; above ~300 rpm the effect is below 1e-2.
+        slip_speed_width=10.0,
     )
     values.update(changes)
     return VariatorParams(**values)

@@ -1,0 +1,94 @@
+"""Key performance indicators of a drive-cycle run."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cvt_casadi.model import Model, with_integrals
+from cvt_casadi.powertrain import energy_balance_terms
+from cvt_casadi.results import SimResult
+
+KMH = 3.6
+#: Integrated signals the KPIs need: ``{state: signal}``.
+KPI_INTEGRALS = {
+    "fuel_mass": "fuel_rate", "distance": "vehicle_speed",
+    "pump_energy": "pump_power", "variator_input_energy": "variator_input_power",
+    "variator_output_energy": "variator_output_power", "slip_energy": "variator_slip_loss",
+    "fuel_energy": "fuel_power", "engine_energy": "engine_power",
+}
+DRIVING_SPEED = 0.5  # m/s: samples above this count as driving for the slip statistics
+
+
+def with_kpi_integrals(model: Model, launch: str) -> Model:
+    """``model`` plus integrator states for the KPIs and the energy balance (all losses)."""
+    terms = energy_balance_terms(launch)
+    extra = {f"{name}_energy": name for name in terms["losses"] + terms["stored"]
+             if f"{name}_energy" not in KPI_INTEGRALS}
+    return with_integrals(model, {**KPI_INTEGRALS, **extra}, nominal=1e5)
+
+
+def energy_balance(res: SimResult, launch: str) -> dict[str, float]:
+    """Engine work minus every loss minus the change in stored energy, over the run [J].
+
+    Returns the terms, the residual and the residual relative to the positive engine work
+    (``relative_residual``).
+    """
+    terms = energy_balance_terms(launch)
+    losses = {n: res.final(f"{n}_energy") for n in terms["losses"]}
+    stored = {n: res.final(f"{n}_energy") for n in terms["stored"]}
+    kinetic = res["kinetic_energy"][-1] - res["kinetic_energy"][0]
+    source = res.final("engine_energy")
+    residual = source - sum(losses.values()) - sum(stored.values()) - kinetic
+    scale = max(abs(source), sum(abs(v) for v in losses.values()))
+    return {"engine_energy": source, **{f"{k}_energy": v for k, v in losses.items()},
+            "kinetic_energy_change": kinetic, "residual": residual,
+            "relative_residual": residual / scale}
+
+
+def cycle_kpis(res: SimResult, fuel_density: float) -> dict[str, Any]:
+    """Speed tracking, fuel, efficiency, slip, clamping and lock-up figures of a run.
+
+    Parameters
+    ----------
+    res : SimResult
+        A run of a model made with :func:`with_kpi_integrals` (states ``fuel_mass``,
+        ``distance``, ...) and the baseline controller's signals.
+    fuel_density : float
+        Fuel density [kg/m^3] for the volume figures.
+    """
+    t = res.t
+    error = res["reference_speed"] - res["vehicle_speed"]
+    distance = res.final("distance")
+    fuel = res.final("fuel_mass")
+    driving = res["vehicle_speed"] > DRIVING_SPEED
+    slip = np.abs(res["variator_slip"][driving]) if np.any(driving) else np.zeros(1)
+    ratio_error = (res["target_ratio"] - res["ratio"])[driving] if np.any(driving) else [0.0]
+    dt = np.diff(t)
+    kpis: dict[str, Any] = {
+        "duration_s": float(t[-1] - t[0]),
+        "distance_km": distance / 1e3,
+        "speed_error_rms_kmh": float(np.sqrt(np.mean(error**2)) * KMH),
+        "speed_error_max_kmh": float(np.max(np.abs(error)) * KMH),
+        "fuel_g": fuel * 1e3,
+        "fuel_l_per_100km": fuel / fuel_density * 1e3 / (distance / 1e5) if distance > 0
+        else float("nan"),
+        "fuel_g_per_km": fuel * 1e3 / (distance / 1e3) if distance > 0 else float("nan"),
+        "variator_efficiency": (res.final("variator_output_energy")
+                                / res.final("variator_input_energy")),
+        "slip_mean_percent": float(np.mean(slip) * 100),
+        "slip_p95_percent": float(np.percentile(slip, 95) * 100),
+        "slip_max_percent": float(np.max(slip) * 100),
+        "slip_energy_kj": res.final("slip_energy") / 1e3,
+        "pump_energy_kj": res.final("pump_energy") / 1e3,
+        "clamping_force_mean_kn": float(np.mean(res["secondary_clamping_force"]) / 1e3),
+        "ratio_error_rms": float(np.sqrt(np.mean(np.square(ratio_error)))),
+        "engine_energy_kj": res.final("engine_energy") / 1e3,
+        "fuel_energy_kj": res.final("fuel_energy") / 1e3,
+    }
+    if "lockup_engaged" in res:
+        locked = res["lockup_engaged"] > 0.5
+        kpis["lockup_time_s"] = float(np.sum(dt * locked[:-1]))
+        kpis["lockup_time_percent"] = 100 * kpis["lockup_time_s"] / kpis["duration_s"]
+    return kpis

@@ -1,0 +1,72 @@
+"""Whole-vehicle powertrain and baseline closed loop: WLTC, energy balance, 0-100 km/h."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cvt_casadi as cc
+from controllers.closed_loop import closed_loop_with_kpis, run_cycle
+from controllers.kpi import cycle_kpis, energy_balance
+from cvt_casadi import cycles, presets
+from cvt_casadi.powertrain import Powertrain
+
+CAR = presets.passenger_car()
+
+
+@pytest.fixture(scope="module", params=["torque_converter", "dry_clutch"])
+def wltc_run(request):
+    powertrain = Powertrain(CAR, request.param)
+    res = run_cycle(powertrain, "wltc_class3b", model=closed_loop_with_kpis(powertrain))
+    return request.param, res
+
+
+def test_wltc_is_followed_with_plausible_fuel_and_closed_energy_balance(wltc_run):
+    launch, res = wltc_run
+    assert res.status == "completed" and res.t[-1] == pytest.approx(1800.0)
+    kpis = cycle_kpis(res, CAR.engine.fuel_density)
+    assert kpis["speed_error_rms_kmh"] < 2.0
+    assert kpis["distance_km"] == pytest.approx(23.27, rel=0.01)
+    # a 1560 kg car with a 56 kW engine and a CVT: WLTC figures of 5-8 L/100 km are typical
+    assert 4.5 < kpis["fuel_l_per_100km"] < 8.0
+    assert 0.9 < kpis["variator_efficiency"] <= 1.0
+    balance = energy_balance(res, launch)
+    assert abs(balance["relative_residual"]) < 0.01
+    assert balance["aerodynamic_loss_energy"] > 0 and balance["rolling_loss_energy"] > 0
+    # fuel energy is converted with a realistic average engine efficiency
+    assert 0.2 < kpis["engine_energy_kj"] / kpis["fuel_energy_kj"] < 0.4
+    if launch == "torque_converter":
+        assert 20.0 < kpis["lockup_time_percent"] < 95.0
+        engaged = [e for e in res.events if e["name"] == "lockup_engage"]
+        assert engaged
+        for e in engaged:  # seed 004: lock only at the coupling point and above the unlock speed
+            assert e["state_before"]["vehicle_speed"] > 15 / 3.6
+    assert np.min(res["ratio"]) >= CAR.variator.ratio_limits[0] - 0.01
+
+
+def test_full_throttle_zero_to_hundred():
+    powertrain = Powertrain(CAR, "torque_converter")
+    t = np.arange(0.0, 30.01, 1.0)
+    cycle = cycles.from_arrays(t, np.minimum(t * 100.0, 180.0), unit="km/h", name="wot")
+    res = run_cycle(powertrain, cycle, model=closed_loop_with_kpis(powertrain),
+                    output_step=0.05)
+    speed = res["vehicle_speed_kmh"]
+    assert np.max(res["throttle"][res.t > 2.0][:100]) > 0.97  # the driver floors it
+    t100 = float(np.interp(100.0, speed, res.t)) if np.max(speed) > 100 else np.inf
+    # 56 kW and 1560 kg: about 13-17 s is plausible for such a car
+    assert 11.0 < t100 < 19.0
+    assert np.max(res["engine_speed_rpm"]) < 6600.0
+
+
+def test_bad_input_is_rejected():
+    with pytest.raises(ValueError, match="launch"):
+        Powertrain(CAR, "hydrostatic")
+    with pytest.raises(ValueError, match="initial_speed"):
+        Powertrain(CAR, initial_speed=-1.0)
+    model = Powertrain(CAR).model
+    with pytest.raises(ValueError, match="throttle"):
+        cc.simulate(model, [0.0, 1.0], inputs={"throttle": 1.5})
+    with pytest.raises(ValueError, match="mass"):
+        CAR.vehicle.replace(mass=-1.0)
+    with pytest.raises(ValueError, match="wltc_class3b"):
+        cycles.load("wltc_class9")
