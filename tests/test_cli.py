@@ -38,3 +38,19 @@ def test_non_positive_torque_is_rejected(capsys):
     with pytest.raises(SystemExit):
         main(["step", "--torque", "-3"])
     assert "must be > 0" in capsys.readouterr().err
+
+
+def test_cycle_job_prints_kpis_and_writes_figures(tmp_path, capsys):
+    assert main(["cycle", "hwfet", "--out", str(tmp_path), "--json"]) == 0
+    kpis = json.loads(capsys.readouterr().out)
+    assert kpis["speed_error_rms_kmh"] < 2.0
+    assert kpis["distance_km"] == pytest.approx(16.51, rel=0.01)
+    assert abs(kpis["energy_balance_relative_residual"]) < 0.01
+    for stem in ("speed", "ratio", "engine_map", "slip", "hydraulics"):
+        assert (tmp_path / f"hwfet_{stem}.png").stat().st_size > 10_000
+    assert (tmp_path / "hwfet.csv").exists()
+
+
+def test_cycle_job_reports_an_unknown_cycle(tmp_path, capsys):
+    assert main(["cycle", "wltc_class9", "--out", str(tmp_path)]) == 2
+    assert "known" in capsys.readouterr().err.lower()
