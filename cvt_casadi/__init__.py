@@ -1,6 +1,7 @@
 """cvt-casadi: physics-based, differentiable CVT powertrain models on CasADi."""
 
-from .model import Event, Model, ModelBuilder, ModelError, Signal, compose
+from .linearize import OperatingPoint, linearize, linearize_batch, operating_point, to_nlsys
+from .model import Event, Model, ModelBuilder, ModelError, Signal, compose, with_integrals
 from .regime import OperatingRegime, operating_regime, ratio_family
 from .results import SimResult, SimulationError
 from .simulate import TimeSeries, simulate
@@ -12,13 +13,19 @@ __all__ = [
     "Model",
     "ModelBuilder",
     "ModelError",
+    "OperatingPoint",
     "OperatingRegime",
     "Signal",
     "SimResult",
     "SimulationError",
     "TimeSeries",
     "compose",
+    "linearize",
+    "linearize_batch",
+    "operating_point",
     "operating_regime",
     "ratio_family",
     "simulate",
+    "to_nlsys",
+    "with_integrals",
 ]

@@ -1,0 +1,108 @@
+"""Operating points and exact linearisation exported to python-control."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+import cvt_casadi as cc
+from cvt_casadi import presets, scenarios
+from cvt_casadi.linearize import linearize, linearize_batch, operating_point, to_nlsys
+
+PARAMS = presets.passenger_car().variator
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return scenarios.variator_on_brake(PARAMS, brake_coefficient=0.2, hold_ratio=False)
+
+
+def _op(plant, ratio=1.2, torque=50.0, force=1.2e4):
+    # guess: no slip, the brake (c = 0.2 N m s) absorbing i T_in at the secondary
+    w_s = ratio * torque / 0.2
+    return operating_point(plant, {"ratio": ratio, "input_torque": torque,
+                                   "secondary_force": force},
+                           guess={"primary_speed": ratio * w_s, "secondary_speed": w_s,
+                                  "primary_force": force})
+
+
+def test_operating_point_is_steady_and_solves_the_free_signals(plant):
+    op = _op(plant)
+    ev = plant.evaluate(x=op.x, u=op.u)
+    assert max(abs(ev[f"d{n}/dt"]) for n in plant.names("state")) < 1e-6
+    # the primary force that holds the ratio is the equilibrium force kappa F_s
+    assert op.u["primary_force"] == pytest.approx(ev["equilibrium_primary_force"], rel=1e-9)
+    # the brake absorbs the input power at steady state (no slip loss beyond T_p w_p nu)
+    assert ev["input_power"] - ev["output_power"] == pytest.approx(ev["slip_power"], rel=1e-6)
+
+
+def test_linearize_matches_python_control_finite_differences(plant):
+    op = _op(plant)
+    sys = linearize(plant, op)
+    fd = control.linearize(to_nlsys(plant), op.vectors(plant)[0], op.vectors(plant)[2],
+                           eps=1e-8, copy_names=True)
+    assert sys.state_labels == fd.state_labels == plant.names("state")
+    assert sys.input_labels == fd.input_labels == plant.names("input")
+    for exact, approx in ((sys.A, fd.A), (sys.B, fd.B)):
+        assert np.max(np.abs(exact - approx)) < 1e-5 * np.max(np.abs(exact))
+    c_fd = fd.C[[fd.output_labels.index(n) for n in plant.names("output")]]
+    c_exact = sys.C[[sys.output_labels.index(n) for n in plant.names("output")]]
+    assert np.max(np.abs(c_exact - c_fd)) < 1e-5 * np.max(np.abs(c_exact))
+    assert sys.op is op
+
+
+def test_small_perturbation_matches_the_linear_response(plant):
+    op = _op(plant)
+    sys = linearize(plant, op, inputs=["input_torque"], outputs=["primary_speed", "slip"])
+    t = np.linspace(0.0, 0.4, 81)
+    du = 1e-3 * op.u["input_torque"]
+    res = cc.simulate(plant, t, x0=op.x, inputs={**op.u, "input_torque": op.u["input_torque"]
+                                                  + du}, rtol=1e-11, atol=1e-11)
+    lin = control.forced_response(sys, t, np.full(t.size, du))
+    for k, name in enumerate(["primary_speed", "slip"]):
+        nonlinear = res[name] - op.y.get(name, op.x.get(name))
+        linear = lin.outputs[k]
+        assert np.max(np.abs(nonlinear - linear)) < 0.01 * np.max(np.abs(linear))
+
+
+def test_discretisation_matches_sample_system(plant):
+    op = _op(plant)
+    cont = linearize(plant, op, inputs=["primary_force"], outputs=["ratio"])
+    disc = linearize(plant, op, inputs=["primary_force"], outputs=["ratio"], dt=0.01)
+    ref = control.sample_system(cont, 0.01, method="zoh")
+    assert disc.dt == 0.01
+    for a, b in ((disc.A, ref.A), (disc.B, ref.B), (disc.C, ref.C), (disc.D, ref.D)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+
+
+def test_batch_linearisation_equals_pointwise(plant):
+    ops = [_op(plant, ratio) for ratio in (0.6, 1.0, 1.8)]
+    x = np.array([op.vectors(plant)[0] for op in ops])
+    u = np.array([op.vectors(plant)[2] for op in ops])
+    batch = linearize_batch(plant, x, u)
+    for k, op in enumerate(ops):
+        sys = linearize(plant, op, outputs=plant.names("output"))
+        np.testing.assert_allclose(batch["A"][k], sys.A, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(batch["B"][k], sys.B, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(batch["C"][k], sys.C, rtol=1e-12, atol=1e-12)
+
+
+def test_bad_input_is_rejected(plant):
+    op = _op(plant)
+    with pytest.raises(KeyError, match="valid"):
+        linearize(plant, op, inputs=["throttle"])
+    with pytest.raises(KeyError, match="valid"):
+        linearize(plant, op, outputs=["nope"])
+    with pytest.raises(ValueError, match="dt"):
+        linearize(plant, op, dt=0.0)
+    moved = cc.OperatingPoint({**op.x, "primary_speed": 100.0}, op.z, op.u, op.p,
+                                        op.y, 0.0)
+    with pytest.raises(ValueError, match="not steady"):
+        linearize(plant, moved)
+    with pytest.raises(ValueError, match="unknowns"):
+        operating_point(plant, {"ratio": 1.0})
+    with pytest.raises(ValueError, match="no steady state"):
+        # 500 N m through a belt clamped with 2 kN cannot be held
+        operating_point(plant, {"ratio": 1.0, "input_torque": 500.0,
+                                "secondary_force": 2e3})
