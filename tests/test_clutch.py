@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import casadi as cs
@@ -11,7 +10,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
-from test_parameters import _invalid_values
 
 from cvt_casadi import Model, ModelBuilder, TimeSeries, compose, simulate
 from cvt_casadi.components import clutch as cl
@@ -184,18 +182,6 @@ def test_symbolic_friction_coefficient():
     half = model.evaluate(u=u, p={"friction_coefficient": 0.15})["clutch_friction_torque"]
     assert full == pytest.approx(P.torque_capacity, rel=1e-12)
     assert half == pytest.approx(0.5 * full, rel=1e-12)
-
-
-NUMERIC_FIELDS = [n for n, m in ClutchParams.field_info().items() if "low" in m]
-
-
-@pytest.mark.parametrize("field", NUMERIC_FIELDS)
-@settings(max_examples=10, deadline=None)
-@given(data=st.data())
-def test_invalid_value_raises_naming_the_field(field, data):
-    value = data.draw(_invalid_values(ClutchParams.field_info()[field]))
-    with pytest.raises(ValueError, match=rf"ClutchParams\.{field} = "):
-        dataclasses.replace(P, **{field: value})
 
 
 @settings(max_examples=30, deadline=None)

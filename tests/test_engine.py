@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import casadi as cs
@@ -10,11 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_parameters import _invalid_values
 
 from cvt_casadi import compose, simulate
 from cvt_casadi.components import engine as eng
-from cvt_casadi.parameters.engine import RPM, EngineParams, passenger_car_engine
+from cvt_casadi.parameters.engine import RPM, passenger_car_engine
 
 P = passenger_car_engine()
 SPEEDS = np.linspace(P.idle_speed, P.max_speed, 20001)
@@ -299,18 +297,6 @@ def test_fuel_map_plot_shows_the_computed_line(line):
 
 
 # -- parameters ---------------------------------------------------------------------------------
-NUMERIC = [name for name, meta in EngineParams.field_info().items() if "low" in meta]
-
-
-@pytest.mark.parametrize("field", NUMERIC)
-@settings(max_examples=8, deadline=None)
-@given(data=st.data())
-def test_invalid_value_raises_naming_the_field(field, data):
-    value = data.draw(_invalid_values(EngineParams.field_info()[field]))
-    with pytest.raises(ValueError, match=rf"EngineParams\.{field} = "):
-        dataclasses.replace(P, **{field: value})
-
-
 @settings(max_examples=20, deadline=None)
 @given(order=st.permutations(["idle_speed", "max_torque_speed", "rated_speed"]))
 def test_speed_order_is_enforced(order):

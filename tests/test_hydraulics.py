@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
-from test_parameters import _invalid_values
 
 from cvt_casadi import TimeSeries, simulate
 from cvt_casadi.components import hydraulics as hy
@@ -174,18 +172,6 @@ def test_pressure_for_force_inverts_the_clamping_force(force, speed):
             P.secondary_spring_force)
     pressure = hy.pressure_for_force(force, *args)
     assert hy.clamping_force(pressure, *args) == pytest.approx(force, rel=1e-12, abs=1e-8)
-
-
-_FIELDS = [name for name, meta in P.field_info().items() if "low" in meta]
-
-
-@pytest.mark.parametrize("field", _FIELDS)
-@settings(max_examples=10, deadline=None)
-@given(data=st.data())
-def test_invalid_parameter_raises_naming_the_field(field, data):
-    value = data.draw(_invalid_values(P.field_info()[field]))
-    with pytest.raises(ValueError, match=rf"HydraulicsParams\.{field} = "):
-        dataclasses.replace(P, **{field: value})
 
 
 def test_cross_checks_and_bad_inputs():

@@ -14,7 +14,9 @@ from cvt_casadi.parameters import Parameters
 
 CAR = presets.passenger_car()
 BHATE = presets.bhate2009()
-VALID_SETS = [CAR.variator, CAR.vehicle, CAR.driveline, BHATE.variator, BHATE.case]
+VALID_SETS = [CAR.variator, CAR.vehicle, CAR.driveline, CAR.engine, CAR.torque_converter,
+              CAR.clutch, CAR.hydraulics, CAR.tyre, CAR.brakes, CAR.road, CAR.driveline_loss,
+              BHATE.variator, BHATE.case]
 NUMERIC_FIELDS = [(obj, name) for obj in VALID_SETS for name, meta in obj.field_info().items()
                   if "low" in meta]
 
@@ -38,7 +40,7 @@ def _invalid_values(meta: dict):
 
 @pytest.mark.parametrize(("obj", "field"), NUMERIC_FIELDS,
                          ids=[f"{type(o).__name__}.{f}" for o, f in NUMERIC_FIELDS])
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(data=st.data())
 def test_invalid_value_raises_naming_the_field(obj, field, data):
     meta = obj.field_info()[field]

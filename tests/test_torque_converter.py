@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import casadi as cs
@@ -11,7 +10,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
-from test_parameters import _invalid_values
 
 from cvt_casadi import ModelBuilder, TimeSeries, compose, simulate
 from cvt_casadi.components import torque_converter as tc
@@ -237,18 +235,6 @@ def test_preset_values():
     assert 0.85 <= P.coupling_speed_ratio <= 0.9
     assert 1.5 * ENGINE_MAX_TORQUE <= P.lockup_capacity <= 2.0 * ENGINE_MAX_TORQUE
     assert passenger_car_torque_converter(turbine_inertia=0.05).turbine_inertia == 0.05
-
-
-NUMERIC_FIELDS = [n for n, m in TorqueConverterParams.field_info().items() if "low" in m]
-
-
-@pytest.mark.parametrize("field", NUMERIC_FIELDS)
-@settings(max_examples=10, deadline=None)
-@given(data=st.data())
-def test_invalid_value_raises_naming_the_field(field, data):
-    value = data.draw(_invalid_values(TorqueConverterParams.field_info()[field]))
-    with pytest.raises(ValueError, match=rf"TorqueConverterParams\.{field} = "):
-        dataclasses.replace(P, **{field: value})
 
 
 def test_curve_that_would_create_energy_is_rejected():

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_parameters import _invalid_values
 
 from cvt_casadi import ModelError, presets, simulate
 from cvt_casadi.components import driveline as dl
@@ -232,20 +230,6 @@ def test_differential_and_equivalent_mass():
 
 # -- parameters --------------------------------------------------------------------------------
 _SETS = [TYRE, BRAKES, ROAD, DrivelineLossParams()]
-_FIELDS = [(obj, name) for obj in _SETS for name, meta in obj.field_info().items()
-           if "low" in meta]
-
-
-@pytest.mark.parametrize(("obj", "field"), _FIELDS,
-                         ids=[f"{type(o).__name__}.{f}" for o, f in _FIELDS])
-@settings(max_examples=10, deadline=None)
-@given(data=st.data())
-def test_invalid_parameter_raises_naming_the_field(obj, field, data):
-    value = data.draw(_invalid_values(obj.field_info()[field]))
-    with pytest.raises(ValueError, match=rf"{type(obj).__name__}\.{field} = "):
-        dataclasses.replace(obj, **{field: value})
-
-
 def test_cross_checks_and_bad_inputs():
     with pytest.raises(ValueError, match="shape_factor"):
         TYRE.replace(curvature_factor=1.0, shape_factor=1.4)
