@@ -228,8 +228,7 @@ def test_differential_and_equivalent_mass():
     assert m_eq == pytest.approx((3.2 + 0.97 * 5.249**2 * 0.05) / 0.27**2)
 
 
-# -- parameters --------------------------------------------------------------------------------
-_SETS = [TYRE, BRAKES, ROAD, DrivelineLossParams()]
+# -- parameters (field validation is covered for every set in tests/test_parameters.py) ---------
 def test_cross_checks_and_bad_inputs():
     with pytest.raises(ValueError, match="shape_factor"):
         TYRE.replace(curvature_factor=1.0, shape_factor=1.4)
