@@ -33,6 +33,33 @@ def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
     return on_brake(model, brake_coefficient, hold_ratio)
 
 
+def variator_on_power_source(params: VariatorParams, *, power: float = 10e3,
+                             brake_coefficient: float = 0.2, initial_ratio: float = 1.0,
+                             name: str = "variator_on_power_source") -> Model:
+    """The variator between a constant-power source and a viscous brake.
+
+    The source delivers ``T_in = P / |w_p|`` (an engine held on a power level by its own
+    governor), the brake ``T_out = c w_s``; the secondary then runs at ``sqrt(i P_out / c)``
+    whatever the ratio, so ratio steps move the primary speed as in a car at constant power.
+    Inputs left: ``primary_force``, ``secondary_force``.
+    """
+    from ._math import smooth_abs
+    from .model import ModelBuilder
+
+    if not power > 0:
+        raise ValueError(f"power = {power!r} W is out of range: must be > 0")
+    src = ModelBuilder("power_source")
+    speed = src.input("source_speed", "rad/s", nominal=300.0)
+    src.output("source_torque", power / smooth_abs(speed, 10.0), "N m", nominal=100.0,
+               description="P / |w_p| (|w_p| smoothed over 10 rad/s)")
+    w_s = (power / brake_coefficient) ** 0.5
+    variator = variator_model(params, initial_ratio=initial_ratio,
+                              initial_speed=initial_ratio * w_s)
+    return compose(name, [variator, viscous_load_model(brake_coefficient), src.build()],
+                   {"load_torque": "load_torque_out", "load_speed": "secondary_speed",
+                    "input_torque": "source_torque", "source_speed": "primary_speed"})
+
+
 def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
                         force_before: float = 1.5e4, force_after: float = 7.0e3,
                         step_time: float = 1.0, duration: float = 3.0,
