@@ -172,30 +172,23 @@ class _Plan:
         return arr
 
 
-def _scaled_dae(model: Model, time_scale: Any = None) -> dict:
+def _scaled_dae(model: Model) -> dict:
     """DAE dict for ``casadi.integrator`` in scaled states with linear-in-time inputs.
 
-    With ``time_scale`` (a symbol) the DAE is written on normalised time ``tau in [0, 1]`` of
-    one interval of length ``time_scale`` starting at the control's start time.
+    The integrator runs on local time ``t`` from 0; the last parameter is the absolute start
+    time ``t_0``, so inputs are ``u = offset + slope (t_0 + t)``.  Calls over grids of the
+    same shape at different times then share one (cached) integrator.
     """
     sym = cs.SX if model.symbol_type == "SX" else cs.MX
     xs, zs = sym.sym("xs", model.nx), sym.sym("zs", model.nz)
     ctrl = sym.sym("ctrl", 2 * model.nu)
-    t = sym.sym("t")
+    t, t0 = sym.sym("t"), sym.sym("t0")
     x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
-    offset, slope = ctrl[:model.nu], ctrl[model.nu:]
     p = sym.sym("p", model.np)
-    if time_scale is None:
-        u = offset + slope * t
-    else:
-        t_start = sym.sym("t_start")
-        u = offset + slope * (t_start + time_scale * t)
+    u = ctrl[:model.nu] + ctrl[model.nu:] * (t0 + t)
     ode, alg = model.dae_function(xs * x_nom, zs * z_nom, u, p)
-    ode = ode / x_nom
-    if time_scale is not None:
-        p_all = cs.vertcat(p, ctrl, t_start, time_scale)
-        return {"x": xs, "z": zs, "p": p_all, "t": t, "ode": time_scale * ode, "alg": alg}
-    return {"x": xs, "z": zs, "p": p, "u": ctrl, "t": t, "ode": ode, "alg": alg}
+    return {"x": xs, "z": zs, "p": cs.vertcat(p, t0), "u": ctrl, "t": t, "ode": ode / x_nom,
+            "alg": alg}
 
 
 _ROOTFINDERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -414,7 +407,7 @@ class _Run:
         if times is None and t_end is not None:
             times = np.array([plan.knots[i0], t_end])
         grid = plan.knots[i0:i1 + 1] if times is None else times
-        integ, callback = _integrator(model, self.solver, grid, self.opts)
+        integ, callback = _integrator(model, self.solver, grid - grid[0], self.opts)
         if callback is not None:
             callback.record = self.log
         # column k drives the interval ending at grid[k]; column 0 belongs to the start time
@@ -425,7 +418,8 @@ class _Run:
         x_start = self.X[:, i0] / self.x_nom
         if self.log is not None:
             x_start = np.append(x_start, 0.0)  # the "halted" flag of terminal events
-        sol = integ(x0=x_start, z0=self.Z[:, i0] / self.z_nom, p=plan.p, u=controls)
+        sol = integ(x0=x_start, z0=self.Z[:, i0] / self.z_nom,
+                    p=np.append(plan.p, grid[0]), u=controls)
         n = grid.size
         xf = np.array(sol["xf"]).reshape(-1, n)[:model.nx] * self.x_nom[:, None]
         zf = _unscale(sol["zf"], self.z_nom, n)
@@ -524,17 +518,19 @@ def _event_dae(model: Model, dae: dict, log: _EventLog, opts: dict) -> tuple[dic
     halted = sym.sym("halted")
     x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
     nu = model.nu
-    u = dae["u"][:nu] + dae["u"][nu:] * dae["t"]
-    indicators = model.event_function(dae["x"] * x_nom, dae["z"] * z_nom, u, dae["p"])
+    p_model, t0 = dae["p"][:model.np], dae["p"][model.np]
+    u = dae["u"][:nu] + dae["u"][nu:] * (t0 + dae["t"])
+    indicators = model.event_function(dae["x"] * x_nom, dae["z"] * z_nom, u, p_model)
     dae = dict(dae, x=cs.vertcat(dae["x"], halted),
                ode=cs.vertcat((1 - halted) * dae["ode"], 0))
     dae["zero"] = indicators
     # transition(index, t, x, z, p, u) -> (post_x, post_z), in scaled variables
     index, t = cs.MX.sym("index"), cs.MX.sym("t")
     xa, z = cs.MX.sym("x", model.nx + 1), cs.MX.sym("z", model.nz)
-    p, ctrl = cs.MX.sym("p", model.np), cs.MX.sym("u", 2 * nu)
+    p_all, ctrl = cs.MX.sym("p", model.np + 1), cs.MX.sym("u", 2 * nu)
+    p, t_abs = p_all[:model.np], p_all[model.np] + t
     x_phys, z_phys = xa[:model.nx] * x_nom, z * z_nom
-    u_t = ctrl[:nu] + ctrl[nu:] * t
+    u_t = ctrl[:nu] + ctrl[nu:] * t_abs
     terminal = [k for k, e in enumerate(model.events) if e.terminal]
     posts = []
     for event, reset in zip(model.events, model.reset_functions, strict=True):
@@ -548,8 +544,8 @@ def _event_dae(model: Model, dae: dict, log: _EventLog, opts: dict) -> tuple[dic
         halted = 1.0 if event.terminal else cs.fmax(xa[model.nx], violated)
         posts.append(cs.vertcat(after / x_nom, halted))
     post = cs.conditional(index, posts, xa)
-    transition = cs.Function("transition", [index, t, xa, z, p, ctrl],
-                             [log(index, t, xa, post), z], cs.event_in(), cs.event_out())
+    transition = cs.Function("transition", [index, t, xa, z, p_all, ctrl],
+                             [log(index, t_abs, xa, post), z], cs.event_in(), cs.event_out())
     opts = dict(opts, transition=transition)
     opts.setdefault("event_tol", 1e-12)
     opts.setdefault("max_event_iter", 100)
@@ -557,7 +553,7 @@ def _event_dae(model: Model, dae: dict, log: _EventLog, opts: dict) -> tuple[dic
 
 
 _INTEGRATORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_CACHE_SIZE = 16
+_CACHE_SIZE = 64
 
 
 def _integrator(model: Model, solver: str, grid: np.ndarray,
@@ -569,7 +565,7 @@ def _integrator(model: Model, solver: str, grid: np.ndarray,
     record the caller attaches before each call.
     """
     cache = _INTEGRATORS.setdefault(model, {})
-    key = (solver, grid.tobytes(), repr(sorted(opts.items())))
+    key = (solver, np.round(grid, 12).tobytes(), repr(sorted(opts.items())))
     entry = cache.get(key)
     if entry is None:
         if len(cache) >= _CACHE_SIZE:
