@@ -96,6 +96,33 @@ def pi_controller(variator: VariatorParams, dt: float, gains: RatioPIGains | Non
                               ("pi_integral",), np.zeros(1), step, dt)
 
 
+def fuzzy_controller(variator: VariatorParams, dt: float, settings: Any = None, *,
+                     force_span: float = 6e3,
+                     force_limits: tuple[float, float] = (0.0, 5e4)) -> DiscreteController:
+    """The fuzzy ratio controller of seed 004 (section 3.5.2) on the primary force.
+
+    Inputs: ratio error ``e = r - i`` and its rate (backward difference over ``dt``); the
+    normalised output ``u`` of :func:`controllers.fuzzy.fuzzy_output` (the valve duty about
+    its hold value) moves the primary force from the thrust-ratio feedforward by
+    ``-force_span u`` [N] (``u > 0``: ratio below target, less primary force downshifts).
+    """
+    from .fuzzy import FuzzyRatioSettings, fuzzy_function
+
+    dt = _check_dt(dt)
+    fuzzy = fuzzy_function(settings or FuzzyRatioSettings())
+    xc, y, r = cs.SX.sym("xc"), cs.SX.sym("y", 4), cs.SX.sym("r")
+    ratio, t_p, f_s = y[0], y[2], y[3]
+    error = r - ratio
+    rate = (error - xc) / dt
+    u = equilibrium_force(ratio, t_p, f_s, variator) - force_span * fuzzy(error, rate)
+    u = cs.fmin(cs.fmax(u, force_limits[0]), force_limits[1])
+    step = cs.Function("fuzzy_step", [xc, y, r], [error, u], ["xc", "y", "r"],
+                       ["xc_next", "u"])
+    return DiscreteController("fuzzy", ("ratio", "primary_speed", "primary_torque",
+                                        "secondary_force"), ("primary_force",),
+                              ("fuzzy_previous_error",), np.zeros(1), step, dt)
+
+
 @dataclasses.dataclass(frozen=True)
 class LQRDesign:
     """An LQR-with-integral-action design at one operating point."""

@@ -9,6 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controllers.closed_loop import BaselineSettings
+from controllers.fuzzy import FuzzyRatioSettings
 from cvt_casadi import presets
 from cvt_casadi.parameters import Parameters
 
@@ -16,7 +18,9 @@ CAR = presets.passenger_car()
 BHATE = presets.bhate2009()
 VALID_SETS = [CAR.variator, CAR.vehicle, CAR.driveline, CAR.engine, CAR.torque_converter,
               CAR.clutch, CAR.hydraulics, CAR.tyre, CAR.brakes, CAR.road, CAR.driveline_loss,
-              BHATE.variator, BHATE.case]
+              BHATE.variator, BHATE.case, FuzzyRatioSettings(),
+              *(getattr(BaselineSettings(), f) for f in ("driver", "strategy", "ratio",
+                                                          "clamping", "lockup", "engine"))]
 NUMERIC_FIELDS = [(obj, name) for obj in VALID_SETS for name, meta in obj.field_info().items()
                   if "low" in meta]
 

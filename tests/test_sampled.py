@@ -18,6 +18,7 @@ import pytest
 from controllers.pi import RatioPIGains
 from controllers.sampled import (
     design_lqr,
+    fuzzy_controller,
     gain_scheduled_lqr,
     lqr_controller,
     pi_controller,
@@ -67,6 +68,12 @@ def test_pi_stabilises_ratio_steps_across_the_range(plant):
     op = _start(plant, 1.0)
     ctrl = pi_controller(PARAMS, DT, RatioPIGains(bandwidth=5.0, integral_corner=1.5))
     _check_steps(run(plant, ctrl, STEPS, 10.5, x0=op.x, inputs=op.u), settle=2.5)
+
+
+def test_fuzzy_controller_of_seed_004_stabilises_ratio_steps(plant):
+    op = _start(plant, 1.0)
+    res = run(plant, fuzzy_controller(PARAMS, DT), STEPS, 10.5, x0=op.x, inputs=op.u)
+    _check_steps(res, settle=2.5)
 
 
 def test_lqr_and_gain_scheduled_lqr_stabilise_ratio_steps(plant):
