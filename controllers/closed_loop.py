@@ -27,6 +27,7 @@ from cvt_casadi.simulate import TimeSeries, simulate
 
 from .clamping import ClampingSettings, secondary_force_command
 from .driver import DriverGains, force_demand
+from .fuzzy import FuzzyRatioSettings
 from .lockup import LockupSettings, add_lockup_logic
 from .pi import (
     RatioPIGains,
@@ -57,16 +58,52 @@ class EngineControlSettings(Parameters):
                                    description="dry clutch: engagement speed band")
 
 
+RATIO_LAWS = ("pi", "fuzzy", "lqr")
+
+
 @dataclasses.dataclass(frozen=True)
 class BaselineSettings:
-    """All settings of the baseline controller (defaults are tuned for the seed 004 car)."""
+    """All settings of the baseline controller (defaults are tuned for the seed 004 car).
 
+    ``ratio_law`` picks the ratio controller: ``"pi"`` (:mod:`controllers.pi`), ``"fuzzy"``
+    (seed 004's fuzzy controller, :mod:`controllers.fuzzy`, on the error and its filtered
+    rate) or ``"lqr"`` (the ratio and integral gains of a continuous LQR designed on the
+    variator at 10 kW (:func:`controllers.sampled.design_lqr`), scheduled over the ratio and
+    scaled with the primary speed like the PI).
+    """
+
+    ratio_law: str = "pi"
     driver: DriverGains = dataclasses.field(default_factory=DriverGains)
     strategy: StrategySettings = dataclasses.field(default_factory=StrategySettings)
     ratio: RatioPIGains = dataclasses.field(default_factory=RatioPIGains)
     clamping: ClampingSettings = dataclasses.field(default_factory=ClampingSettings)
     lockup: LockupSettings = dataclasses.field(default_factory=LockupSettings)
     engine: EngineControlSettings = dataclasses.field(default_factory=EngineControlSettings)
+    fuzzy: FuzzyRatioSettings = dataclasses.field(default_factory=FuzzyRatioSettings)
+    fuzzy_force_span: float = 6e3  #: N: primary-force span of the fuzzy output
+    fuzzy_rate_filter: float = 0.05  #: s: time constant of the error-rate filter
+    lqr_schedule: tuple[float, ...] = (0.5, 0.8, 1.2, 1.7, 2.3)  #: design ratios
+
+    def __post_init__(self) -> None:
+        if self.ratio_law not in RATIO_LAWS:
+            raise ValueError(f"BaselineSettings.ratio_law = {self.ratio_law!r} is not allowed: "
+                             f"must be one of {list(RATIO_LAWS)}")
+
+
+def _lqr_ratio_gains(variator: Any, schedule: tuple[float, ...]) -> tuple:
+    """Ratio and integral force gains of continuous LQR designs, and their primary speeds."""
+    from cvt_casadi.scenarios import variator_on_power_source
+
+    from .sampled import design_lqr
+
+    plant = variator_on_power_source(variator)
+    k_ratio, k_int, speeds = [], [], []
+    for r in schedule:
+        d = design_lqr(plant, r, None, fixed={"secondary_force": 1.2e4})
+        k_ratio.append(d.gain[0, plant.index("ratio", "state")])
+        k_int.append(d.gain[0, -1])
+        speeds.append(d.op.x["primary_speed"])
+    return np.array(k_ratio), np.array(k_int), np.array(speeds)
 
 
 def _clip01(x: Any, width: float) -> Any:
@@ -134,16 +171,41 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     i_target = target_ratio(w_target, w_s, vpar.ratio_limits, s.strategy)
     t_prim = t_e * multiplication
     f_eq = equilibrium_force(ratio, t_prim, meas["secondary_clamping_force"], vpar)
-    r_int = b.state("ratio_error_integral", "s", nominal=1.0)
-    f_p_cmd = primary_force_command(i_target, ratio, r_int, f_eq, w_p, vpar, s.ratio)
+    error = i_target - ratio
+    if s.ratio_law == "fuzzy":
+        from .fuzzy import fuzzy_function
+
+        e_filt = b.state("ratio_error_filtered", "-", description="low-passed ratio error")
+        rate = (error - e_filt) / s.fuzzy_rate_filter
+        b.ode("ratio_error_filtered", rate)
+        f_p_cmd = f_eq - s.fuzzy_force_span * fuzzy_function(s.fuzzy)(error, rate)
+    else:
+        r_int = b.state("ratio_error_integral", "s", nominal=1.0)
+        if s.ratio_law == "pi":
+            f_p_cmd = primary_force_command(i_target, ratio, r_int, f_eq, w_p, vpar, s.ratio)
+            k_force = proportional_force_gain(w_p, vpar, s.ratio)
+        else:  # lqr: LQR ratio and integral gains, scheduled over ratio and primary speed
+            import casadi as cs
+
+            k_r, k_i, w_design = _lqr_ratio_gains(vpar, s.lqr_schedule)
+            grid = [list(s.lqr_schedule)]
+            scale = cs.interpolant("w_design", "linear", grid, w_design)(ratio) / smooth_abs(
+                w_p, s.ratio.speed_floor)
+            k_force = cs.interpolant("k_ratio", "linear", grid, k_r)(ratio) * scale
+            k_int = cs.interpolant("k_int", "linear", grid, k_i)(ratio) * scale
+            f_p_cmd = f_eq + k_force * error + k_int * r_int  # u = u_eq - K (x - x_ref)
+            k_force = -k_force
+        p_sat_force = hydraulics.clamping_force(
+            hydraulics.saturated_command(hydraulics.pressure_for_force(
+                f_p_cmd, hyd.primary_piston_area, hyd.primary_centrifugal_coefficient, w_p,
+                0.0), hyd), hyd.primary_piston_area, hyd.primary_centrifugal_coefficient, w_p,
+            0.0)
+        # back-calculation anti-windup: the force the valve cannot deliver, in ratio units
+        # (divided by the proportional gain), pulls the integral back
+        unmet = (p_sat_force - f_p_cmd) / k_force
+        b.ode("ratio_error_integral", error - s.ratio.anti_windup * unmet)
     p_p_cmd = hydraulics.pressure_for_force(f_p_cmd, hyd.primary_piston_area,
                                             hyd.primary_centrifugal_coefficient, w_p, 0.0)
-    p_p_sat = hydraulics.saturated_command(p_p_cmd, hyd)
-    # back-calculation anti-windup: the force the valve cannot deliver, in ratio units
-    # (divided by the proportional gain), pulls the integral back
-    k_force = proportional_force_gain(w_p, vpar, s.ratio)
-    unmet = (p_p_sat - p_p_cmd) * hyd.primary_piston_area / k_force
-    b.ode("ratio_error_integral", (i_target - ratio) - s.ratio.anti_windup * unmet)
     b.output("target_engine_speed", w_target, "rad/s", nominal=300.0)
     b.output("target_ratio", i_target, "-")
     b.output("primary_pressure_request", p_p_cmd, "Pa", nominal=1e6)

@@ -139,7 +139,7 @@ def _ratio_point(plant: Model, ratio: float, fixed: Mapping[str, float]) -> Oper
     return operating_point(plant, {"ratio": ratio, **fixed}, guess=guess)
 
 
-def design_lqr(plant: Model, ratio: float, dt: float, *, fixed: Mapping[str, float],
+def design_lqr(plant: Model, ratio: float, dt: float | None, *, fixed: Mapping[str, float],
                actuated: Sequence[str] = ("primary_force",), q_ratio: float = 1.0,
                q_integral: float = 50.0, r_force: float = 1e-9,
                q_speed: float = 1e-8) -> LQRDesign:
@@ -147,22 +147,27 @@ def design_lqr(plant: Model, ratio: float, dt: float, *, fixed: Mapping[str, flo
 
     The plant is linearised exactly (:func:`cvt_casadi.linearize`), discretised with a zero-
     order hold at ``dt`` and augmented with ``q_{k+1} = q_k + dt (ratio_k - r)``;
-    ``control.dlqr`` gives the gain.  Weights: ``q_ratio`` on the ratio deviation,
-    ``q_speed`` on every other state, ``q_integral`` on ``q`` and ``r_force`` [1/N^2] on the
-    force.
+    ``control.dlqr`` gives the gain (``dt=None``: continuous design with ``dq/dt = ratio - r``
+    and ``control.lqr``; the poles are then continuous).  Weights: ``q_ratio`` on the ratio
+    deviation, ``q_speed`` on every other state, ``q_integral`` on ``q`` and ``r_force``
+    [1/N^2] on the force.
     """
     import control
 
-    dt = _check_dt(dt)
     op = _ratio_point(plant, ratio, fixed)
-    sys = linearize(plant, op, inputs=list(actuated), outputs=["ratio"], dt=dt)
+    sys = linearize(plant, op, inputs=list(actuated), outputs=["ratio"],
+                    dt=None if dt is None else _check_dt(dt))
     a, b = np.asarray(sys.A), np.asarray(sys.B)
     n = a.shape[0]
     i_ratio = plant.index("ratio", "state")
-    a_aug = np.block([[a, np.zeros((n, 1))], [dt * np.eye(n)[i_ratio][None, :], np.eye(1)]])
-    b_aug = np.vstack([b, np.zeros((1, b.shape[1]))])
     q = np.diag([q_ratio if k == i_ratio else q_speed for k in range(n)] + [q_integral])
-    gain, _, poles = control.dlqr(a_aug, b_aug, q, r_force * np.eye(b.shape[1]))
+    b_aug = np.vstack([b, np.zeros((1, b.shape[1]))])
+    if dt is None:  # continuous design: dq/dt = ratio - r
+        a_aug = np.block([[a, np.zeros((n, 1))], [np.eye(n)[i_ratio][None, :], np.zeros((1, 1))]])
+        gain, _, poles = control.lqr(a_aug, b_aug, q, r_force * np.eye(b.shape[1]))
+    else:
+        a_aug = np.block([[a, np.zeros((n, 1))], [dt * np.eye(n)[i_ratio][None, :], np.eye(1)]])
+        gain, _, poles = control.dlqr(a_aug, b_aug, q, r_force * np.eye(b.shape[1]))
     return LQRDesign(op, np.asarray(gain), np.asarray(poles))
 
 

@@ -70,3 +70,19 @@ def test_bad_input_is_rejected():
         CAR.vehicle.replace(mass=-1.0)
     with pytest.raises(ValueError, match="wltc_class3b"):
         cycles.load("wltc_class9")
+
+
+@pytest.mark.parametrize("law", ["fuzzy", "lqr"])
+def test_other_ratio_laws_drive_the_same_cycle(law):
+    from controllers.closed_loop import BaselineSettings
+
+    powertrain = Powertrain(CAR, "torque_converter")
+    cycle = cycles.load("wltc_class3b").slice(0, 600)
+    res = run_cycle(powertrain, cycle, model=closed_loop_with_kpis(
+        powertrain, BaselineSettings(ratio_law=law)))
+    kpis = cycle_kpis(res, CAR.engine.fuel_density)
+    assert kpis["speed_error_rms_kmh"] < 2.0
+    assert kpis["ratio_error_rms"] < 0.1
+    assert abs(energy_balance(res, "torque_converter")["relative_residual"]) < 0.01
+    with pytest.raises(ValueError, match="ratio_law"):
+        BaselineSettings(ratio_law="mpc")
