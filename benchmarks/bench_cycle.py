@@ -61,14 +61,13 @@ import argparse
 import collections
 import json
 import os
-import platform
 import statistics
 import time
 from typing import Any
 
 import casadi as cs
 import numpy as np
-import scipy
+from _common import environment
 from scipy.integrate import solve_ivp
 
 from controllers.closed_loop import closed_loop_with_kpis, reference_inputs, run_cycle
@@ -356,12 +355,7 @@ def main(argv: list[str] | None = None) -> dict:
         "scipy_stats": sci_stats,
         "load_average_before": list(load_before),
         "load_average_after": list(os.getloadavg()),
-        "python": platform.python_version(),
-        "casadi": cs.__version__,
-        "scipy": scipy.__version__,
-        "numpy": np.__version__,
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "processor": platform.machine()},
+        **environment(),
     }
     print(json.dumps(result, indent=2))
     return result

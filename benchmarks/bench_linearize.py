@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 
-import casadi as cs
 import control
 import numpy as np
+from _common import environment
 
 from cvt_casadi import linearize_batch, presets, scenarios, to_nlsys
 
@@ -69,8 +67,7 @@ def main(argv: list[str] | None = None) -> dict:
         "loop_median_s": statistics.median(loop),
         "speedup": statistics.median(loop) / statistics.median(mapped),
         "max_rel_difference_A": rel, "mapped_runs_s": mapped, "loop_runs_s": loop,
-        "python": platform.python_version(), "casadi": cs.__version__,
-        "control": control.__version__, "machine": {"cpus": os.cpu_count()},
+        "control": control.__version__, **environment(),
     }
     print(json.dumps(result, indent=2))
     return result

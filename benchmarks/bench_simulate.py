@@ -46,14 +46,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 
-import casadi as cs
 import numpy as np
-import scipy
+from _common import environment
 from scipy.integrate import solve_ivp
 
 from cvt_casadi import Model, ModelBuilder, TimeSeries, compose, presets, simulate
@@ -228,12 +225,7 @@ def main(argv: list[str] | None = None) -> dict:
             "ratio_limits": list(presets.passenger_car().variator.ratio_limits),
         },
         "cases": cases,
-        "python": platform.python_version(),
-        "casadi": cs.__version__,
-        "scipy": scipy.__version__,
-        "numpy": np.__version__,
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "processor": platform.machine()},
+        **environment(),
     }
     print(json.dumps(result, indent=2))
     return result

@@ -58,7 +58,6 @@ import importlib.util
 import json
 import math
 import os
-import platform
 import statistics
 import sys
 import time
@@ -66,9 +65,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import casadi as cs
 import numpy as np
-import scipy
+from _common import environment
 
 import cvt_casadi
 from cvt_casadi import SimResult, SimulationError, presets, simulate
@@ -462,12 +460,7 @@ def main(argv: list[str] | None = None) -> dict:
         "self_convergence": convergence_section(t_end, reference_tol),
         "key_figures": key_figures_section(t_end),
         "operating_regime": ("skipped (--quick)" if args.quick else regime_section(T_END)),
-        "python": platform.python_version(),
-        "casadi": cs.__version__,
-        "scipy": scipy.__version__,
-        "numpy": np.__version__,
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "processor": platform.machine()},
+        **environment(),
     }
     result = _jsonable(result)
     print(json.dumps(result, indent=2))
