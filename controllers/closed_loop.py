@@ -166,7 +166,11 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     b.output("force_demand", f_dem, "N", nominal=1e3)
 
     # ratio strategy (OOL) and PI ratio control on the primary force
-    power = f_dem * v
+    # the OOL target speed is steep near full load: follow a low-passed power demand so
+    # small driver corrections do not swing the engine speed (and the ratio) back and forth
+    power = b.state("power_demand_filtered", "W", nominal=1e4,
+                    description="low-passed wheel power demand")
+    b.ode("power_demand_filtered", (f_dem * v - power) / s.strategy.power_filter_time)
     w_target = target_engine_speed(power, ool_speed_function(eng), s.strategy)
     i_target = target_ratio(w_target, w_s, vpar.ratio_limits, s.strategy)
     t_prim = t_e * multiplication

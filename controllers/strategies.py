@@ -26,6 +26,8 @@ class StrategySettings(Parameters):
                                   description="smoothing of the ratio limits")
     speed_width: float = quantity("rad/s", low=0.0, default=2.0,
                                   description="regularisation of the secondary speed")
+    power_filter_time: float = quantity("s", low=0.0, default=0.3,
+                                        description="low-pass of the power demand for the OOL")
 
 
 def _smooth_clip(x: Any, low: Any, high: Any, width: float) -> Any:
