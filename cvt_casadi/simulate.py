@@ -10,9 +10,12 @@ kinks and steps are integrated exactly.  States are scaled by their nominal valu
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import os
 import re
+import sys
 import weakref
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -574,10 +577,40 @@ def _integrator(model: Model, solver: str, grid: np.ndarray,
         dae, int_opts = _scaled_dae(model), opts
         if callback is not None:
             dae, int_opts = _event_dae(model, dae, callback, opts)
-        entry = (cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, int_opts),
-                 callback)
+        with _without_event_notice(callback is not None):
+            integ = cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, int_opts)
+        entry = (integ, callback)
         cache[key] = entry
     return entry
+
+
+@contextlib.contextmanager
+def _without_event_notice(active: bool):
+    """Hide CasADi's one-line "Event support is experimental" notice (C++ stderr).
+
+    CasADi prints it each time an integrator with events is built; it is the only output of
+    the construction, errors raise exceptions.  Other stderr text is passed through.
+    """
+    if not active:
+        yield
+        return
+    import tempfile
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            capture.seek(0)
+            text = capture.read().decode(errors="replace")
+    rest = "".join(line for line in text.splitlines(keepends=True)
+                   if "Event support is experimental" not in line)
+    if rest:
+        sys.stderr.write(rest)
 
 
 def _unscale(values: Any, nominal: np.ndarray, n: int) -> np.ndarray:
