@@ -97,30 +97,35 @@ def pi_controller(variator: VariatorParams, dt: float, gains: RatioPIGains | Non
 
 
 def fuzzy_controller(variator: VariatorParams, dt: float, settings: Any = None, *,
-                     force_span: float = 6e3,
+                     force_span: float = 6e3, rate_filter: float = 0.05,
                      force_limits: tuple[float, float] = (0.0, 5e4)) -> DiscreteController:
     """The fuzzy ratio controller of seed 004 (section 3.5.2) on the primary force.
 
-    Inputs: ratio error ``e = r - i`` and its rate (backward difference over ``dt``); the
-    normalised output ``u`` of :func:`controllers.fuzzy.fuzzy_output` (the valve duty about
-    its hold value) moves the primary force from the thrust-ratio feedforward by
-    ``-force_span u`` [N] (``u > 0``: ratio below target, less primary force downshifts).
+    Inputs: ratio error ``e = r - i`` and its rate, taken from a first-order filter of the
+    error (time constant ``rate_filter`` [s]; an unfiltered backward difference makes the loop
+    gain independent of ``dt`` and the force chatters every sample).  The normalised output
+    ``u`` of :func:`controllers.fuzzy.fuzzy_output` (the valve duty about its hold value)
+    moves the primary force from the thrust-ratio feedforward by ``-force_span u`` [N]
+    (``u > 0``: ratio below target, less primary force downshifts).
     """
     from .fuzzy import FuzzyRatioSettings, fuzzy_function
 
     dt = _check_dt(dt)
+    if not rate_filter >= dt:
+        raise ValueError(f"rate_filter = {rate_filter!r} s is out of range: must be >= dt = "
+                         f"{dt:g} s")
     fuzzy = fuzzy_function(settings or FuzzyRatioSettings())
     xc, y, r = cs.SX.sym("xc"), cs.SX.sym("y", 4), cs.SX.sym("r")
     ratio, t_p, f_s = y[0], y[2], y[3]
     error = r - ratio
-    rate = (error - xc) / dt
+    rate = (error - xc) / rate_filter
     u = equilibrium_force(ratio, t_p, f_s, variator) - force_span * fuzzy(error, rate)
     u = cs.fmin(cs.fmax(u, force_limits[0]), force_limits[1])
-    step = cs.Function("fuzzy_step", [xc, y, r], [error, u], ["xc", "y", "r"],
+    step = cs.Function("fuzzy_step", [xc, y, r], [xc + dt * rate, u], ["xc", "y", "r"],
                        ["xc_next", "u"])
     return DiscreteController("fuzzy", ("ratio", "primary_speed", "primary_torque",
                                         "secondary_force"), ("primary_force",),
-                              ("fuzzy_previous_error",), np.zeros(1), step, dt)
+                              ("fuzzy_filtered_error",), np.zeros(1), step, dt)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,15 +176,25 @@ def design_lqr(plant: Model, ratio: float, dt: float | None, *, fixed: Mapping[s
     return LQRDesign(op, np.asarray(gain), np.asarray(poles))
 
 
-def _lqr_step(plant: Model, actuated: Sequence[str], dt: float, x_op, u_op, gain) -> cs.Function:
-    """``(q, y, r) -> (q_next, u)``; ``y`` = the plant's states; symbolic design data allowed."""
+FORCE_LIMITS = (0.0, 5e4)  # N: clamping forces a pulley cylinder can apply
+
+
+def _lqr_step(plant: Model, actuated: Sequence[str], dt: float, x_op, u_op, gain,
+              force_limits: tuple[float, float] = FORCE_LIMITS) -> cs.Function:
+    """``(q, y, r) -> (q_next, u)``; ``y`` = the plant's states; symbolic design data allowed.
+
+    The force is clipped to ``force_limits``; the integrator holds while the force is
+    clipped (conditional integration, so it does not wind up).
+    """
     n = plant.nx
     i_ratio = plant.index("ratio", "state")
     q, y, r = cs.SX.sym("q"), cs.SX.sym("y", n), cs.SX.sym("r")
     x_op, u_op, gain = x_op(y, r), u_op(y, r), gain(y, r)
     dx = y - x_op
-    u = u_op - gain[:, :n] @ dx - gain[:, n] * q
-    q_next = q + dt * (y[i_ratio] - r)
+    u_raw = u_op - gain[:, :n] @ dx - gain[:, n] * q
+    u = cs.fmin(cs.fmax(u_raw, force_limits[0]), force_limits[1])
+    free = cs.if_else(cs.norm_inf(u - u_raw) > 0, 0.0, 1.0)
+    q_next = q + free * dt * (y[i_ratio] - r)
     return cs.Function("lqr_step", [q, y, r], [q_next, u], ["xc", "y", "r"], ["xc_next", "u"])
 
 

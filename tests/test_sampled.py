@@ -70,17 +70,28 @@ def test_pi_stabilises_ratio_steps_across_the_range(plant):
     _check_steps(run(plant, ctrl, STEPS, 10.5, x0=op.x, inputs=op.u), settle=2.5)
 
 
+def _no_chatter(res):
+    """Forces within the cylinder limits and no sample-to-sample chatter once settled."""
+    force = res["primary_force"]
+    assert np.min(force) >= -1e-9 and np.max(force) <= 5e4 + 1e-9
+    settled = (res.t > 7.0) & (res.t < 7.99)  # last second before the final step
+    assert np.sqrt(np.mean(np.diff(force[settled]) ** 2)) < 50.0  # N per sample
+
+
 def test_fuzzy_controller_of_seed_004_stabilises_ratio_steps(plant):
     op = _start(plant, 1.0)
     res = run(plant, fuzzy_controller(PARAMS, DT), STEPS, 10.5, x0=op.x, inputs=op.u)
     _check_steps(res, settle=2.5)
+    _no_chatter(res)
 
 
 def test_lqr_and_gain_scheduled_lqr_stabilise_ratio_steps(plant):
     op = _start(plant, 1.0)
     for ctrl in (lqr_controller(plant, design_lqr(plant, 1.0, DT, fixed=FIXED), DT),
                  gain_scheduled_lqr(plant, SCHEDULE, DT, fixed=FIXED)):
-        _check_steps(run(plant, ctrl, STEPS, 10.5, x0=op.x, inputs=op.u), settle=1.0)
+        res = run(plant, ctrl, STEPS, 10.5, x0=op.x, inputs=op.u)
+        _check_steps(res, settle=1.0)
+        _no_chatter(res)
 
 
 def test_lqr_design_is_stable_in_discrete_time(plant):
@@ -127,5 +138,7 @@ def test_bad_input_is_rejected(plant):
         run(plant, ctrl, 1.0, 1.0, delay_steps=-1)
     with pytest.raises(KeyError, match="measured"):
         run(plant, ctrl, 1.0, 1.0, noise_std={"engine_speed": 1.0})
+    with pytest.raises(ValueError, match="rate_filter"):
+        fuzzy_controller(PARAMS, DT, rate_filter=0.001)
     with pytest.raises(ValueError, match="at least 2"):
         gain_scheduled_lqr(plant, [1.0], DT, fixed=FIXED)
