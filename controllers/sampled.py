@@ -344,7 +344,7 @@ def run(plant: Model, controller: DiscreteController, reference: Any, t_end: flo
     xc_next, u_cmd = controller.step(xc, y, r_k)
     if delay_steps:
         applied = buffer[:n_act]
-        buffer_next = cs.vertcat(buffer[n_act:], u_cmd)
+        buffer_next = cs.vertcat(buffer[n_act:], u_cmd) if delay_steps > 1 else u_cmd
     else:
         applied, buffer_next = u_cmd, u_cmd
     u_full = cs.MX(u_fixed)

@@ -126,6 +126,9 @@ def test_harness_delay_noise_and_zero_order_hold(plant):
     again = run(plant, ctrl, STEPS, 3.0, x0=op.x, inputs=op.u, delay_steps=3,
                 noise_std={"ratio": 1e-3}, seed=7)
     np.testing.assert_array_equal(again["ratio"], res["ratio"])  # reproducible
+    one = run(plant, ctrl, STEPS, 1.0, x0=op.x, inputs=op.u, delay_steps=1)
+    np.testing.assert_allclose(one["primary_force"][1:-1],
+                               one["pi_command_primary_force"][:-2], rtol=1e-12)
     late = (res.t > 2.0) & (res.t < 2.99)  # still on the 0.7 target despite delay and noise
     assert np.max(np.abs(res["ratio"][late] - res["reference"][late])) < 0.02
 
