@@ -232,7 +232,7 @@ def gain_scheduled_lqr(plant: Model, ratios: Sequence[float], dt: float, *,
     grid = [ratios.tolist()]
     x_ops = np.array([d.op.vectors(plant)[0] for d in designs])
     u_ops = np.array([[d.op.u[n] for n in actuated] for d in designs])
-    gains = np.array([d.gain.ravel() for d in designs])
+    gains = np.array([d.gain.ravel(order="F") for d in designs])  # column-major, as reshape
     nu, n = len(actuated), plant.nx
     x_tab = cs.interpolant("x_op", "linear", grid, x_ops.T.ravel(order="F"))
     u_tab = cs.interpolant("u_op", "linear", grid, u_ops.T.ravel(order="F"))
@@ -306,8 +306,14 @@ def run(plant: Model, controller: DiscreteController, reference: Any, t_end: flo
                          ">= 0")
     n_steps = round(t_end / dt)
     t = np.arange(n_steps + 1) * dt
-    ref = reference(t) if isinstance(reference, TimeSeries) else np.broadcast_to(
-        np.asarray(reference, dtype=float), t.shape)
+    if isinstance(reference, TimeSeries):
+        ref = reference(t)
+    else:
+        ref = np.asarray(reference, dtype=float)
+        if ref.ndim and ref.shape != t.shape:
+            raise ValueError(f"reference: expected a number, a TimeSeries or {t.size} samples "
+                             f"(one per k dt, k = 0..{n_steps}); got shape {ref.shape}")
+        ref = np.broadcast_to(ref, t.shape)
     x_init = plant.vector("state", x0)
     u_fixed = plant.vector("input", inputs)
     p = plant.default_vector("parameter")

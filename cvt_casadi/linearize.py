@@ -95,6 +95,10 @@ def operating_point(model: Model, fix: Mapping[str, float], *,
     """
     for name in (*fix, *(guess or {})):
         model.signal(name)
+    not_fixable = [n for n in fix if _group(model, n) not in ("state", "input", "output")]
+    if not_fixable:
+        raise ValueError(f"operating_point: cannot fix {not_fixable} (parameters go in "
+                         "params=..., algebraic variables are always solved for)")
     if free_inputs is None:
         free_inputs = [n for n in model.names("input") if n not in fix]
     for name in free_inputs:
@@ -284,6 +288,9 @@ def linearize_batch(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray | 
     u = np.atleast_2d(np.asarray(u, dtype=float)).reshape(n, model.nu)
     p = (np.tile(model.default_vector("parameter"), (n, 1)) if p is None
          else np.asarray(p, dtype=float).reshape(n, model.np))
+    if z is None and model.nz:
+        raise ValueError(f"linearize_batch: model '{model.name}' has {model.nz} algebraic "
+                         "variables: give their consistent values as z (N, nz)")
     z = np.zeros((n, model.nz)) if z is None else np.asarray(z, dtype=float).reshape(n, model.nz)
     mapped = model.jacobian_function.map(n, "serial")(x.T, z.T, u.T, p.T)
     names = model.jacobian_function.name_out()

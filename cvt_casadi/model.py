@@ -29,7 +29,6 @@ import casadi as cs
 import numpy as np
 
 KINDS = ("state", "algebraic", "input", "parameter", "output")
-_GROUP_OF_KIND = {"state": "x", "algebraic": "z", "input": "u", "parameter": "p"}
 
 
 class ModelError(ValueError):
@@ -416,6 +415,11 @@ class Model:
     def ny(self) -> int:
         """Number of outputs."""
         return len(self.outputs)
+
+    @property
+    def names_of_events(self) -> list[str]:
+        """Event names in :attr:`events` order."""
+        return [e.name for e in self.events]
 
     @property
     def is_dae(self) -> bool:

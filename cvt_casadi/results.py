@@ -89,9 +89,13 @@ class SimResult:
     def until(self, t_end: float) -> SimResult:
         """The part of the result with ``t <= t_end``."""
         keep = self.t <= t_end
-        return SimResult(self.t[keep], {n: v[keep] for n, v in self._signals.items()},
+        part = SimResult(self.t[keep], {n: v[keep] for n, v in self._signals.items()},
                          self.units, self.kinds, self.model_name, self.stats,
                          [e for e in self.events if e.get("time", -math.inf) <= t_end])
+        if self.termination is not None and (t_end >= self.t[-1]
+                                             or self.termination["time"] <= t_end):
+            part.status, part.termination = self.status, self.termination
+        return part
 
     # -- export ---------------------------------------------------------------------------
     def to_csv(self, path: str | Path, names: Iterable[str] | None = None) -> Path:

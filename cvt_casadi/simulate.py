@@ -90,7 +90,7 @@ class TimeSeries:
 def _as_series(name: str, spec: Any, t: np.ndarray) -> TimeSeries:
     if isinstance(spec, TimeSeries):
         return spec
-    if isinstance(spec, tuple) and len(spec) in (2, 3):
+    if isinstance(spec, tuple) and len(spec) in (2, 3) and np.ndim(spec[0]) == 1:
         return TimeSeries(*spec)
     arr = np.asarray(spec, dtype=float)
     if arr.ndim == 0:
@@ -298,6 +298,10 @@ def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
     never integrated across.
     """
     rtol, atol = _check_tolerance("rtol", rtol), _check_tolerance("atol", atol)
+    if isinstance(max_num_steps, bool) or int(max_num_steps) != max_num_steps or (
+            max_num_steps < 1):
+        raise ValueError(f"max_num_steps = {max_num_steps!r} is out of range: must be an "
+                         "integer >= 1")
     solver = solver or ("idas" if model.is_dae else "cvodes")
     if solver not in ("cvodes", "idas"):
         raise ValueError(f"solver = {solver!r} is not allowed: must be 'cvodes' or 'idas'")
@@ -356,19 +360,59 @@ class _Run:
             return None
         return int(np.searchsorted(self.plan.knots, self.log.terminal["time"], "right")) - 1
 
+    def _rollback(self, n_logged: int) -> None:
+        """Forget what a failed or repeated attempt logged after entry ``n_logged``."""
+        if self.log is not None:
+            del self.log.entries[n_logged:]
+            if self.log.terminal is not None and self.log.terminal not in self.log.entries:
+                self.log.terminal = None
+
+    def _guard_violated_at(self, k: int) -> bool:
+        """Record a termination if a terminal guard is already <= 0 at grid point ``k``.
+
+        A crossing that falls exactly on the boundary between two integrator calls is seen by
+        neither (the second starts with the indicator at zero), so guards are checked at the
+        start of every call.
+        """
+        if self.log is None or not any(e.terminal for e in self.model.events):
+            return False
+        model, plan = self.model, self.plan
+        values = np.array(model.event_function(self.X[:, k], self.Z[:, k],
+                                               plan.input_values[:, k], plan.p)).ravel()
+        hit = [n for n, e, g in zip(model.names_of_events, model.events, values, strict=True)
+               if e.terminal and g <= 0.0]
+        if not hit:
+            return False
+        state = dict(zip(model.names("state"), map(float, self.X[:, k]), strict=True))
+        entry = {"time": float(plan.knots[k]), "name": hit[0], "terminal": True,
+                 "state_before": state, "state_after": state}
+        self.log.entries.append(entry)
+        self.log.terminal = entry
+        return True
+
     def _range(self, i0: int, i1: int) -> int:
         """Integrate grid points ``i0..i1``; return the last index reached (``i1`` or less)."""
+        if self._guard_violated_at(i0):
+            return i0
         n_logged = len(self.log.entries) if self.log is not None else 0
         try:
             self._call(i0, i1)
         except RuntimeError as err:
-            if self._terminal_index() is not None:
-                return self._terminal_index()
-            if self.log is not None:  # forget what the failed attempt logged
-                del self.log.entries[n_logged:]
+            term = self._terminal_index()
+            if term is not None:
+                # the call failed after a terminal event: its states were never stored, so
+                # integrate again up to the grid point before the event, then keep the event
+                entry = self.log.terminal
+                self._rollback(n_logged)
+                end = self._range(i0, term) if term > i0 else i0
+                self.log.entries.append(entry)
+                self.log.terminal = entry
+                return min(end, term)
+            self._rollback(n_logged)
             if i1 - i0 == 1:
                 if self._subdivide(i0):
-                    return self._terminal_index() or i1
+                    term = self._terminal_index()
+                    return i1 if term is None else term
                 raise self._failure(i0, str(err)) from None
             self.stats["splits"] += 1
             mid = (i0 + i1) // 2

@@ -102,6 +102,18 @@ def test_bad_input_is_rejected(plant):
         linearize(plant, moved)
     with pytest.raises(ValueError, match="unknowns"):
         operating_point(plant, {"ratio": 1.0})
+    from cvt_casadi import ModelBuilder
+
+    b = ModelBuilder("dae")
+    x, z, u = b.state("x", "-", start=1.0), b.algebraic("z", "-"), b.input("u", "-")
+    k = b.parameter("k", 2.0, "-")
+    b.ode("x", -z * x + u)
+    b.alg("z", z - k)
+    dae = b.build()
+    with pytest.raises(ValueError, match="cannot fix"):
+        operating_point(dae, {"x": 1.0, "k": 5.0})
+    with pytest.raises(ValueError, match="algebraic"):
+        linearize_batch(dae, np.ones((2, 1)), np.ones((2, 1)))
     with pytest.raises(ValueError, match="no steady state"):
         # 500 N m through a belt clamped with 2 kN cannot be held
         operating_point(plant, {"ratio": 1.0, "input_torque": 500.0,

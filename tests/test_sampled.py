@@ -141,7 +141,22 @@ def test_bad_input_is_rejected(plant):
         run(plant, ctrl, 1.0, 1.0, delay_steps=-1)
     with pytest.raises(KeyError, match="measured"):
         run(plant, ctrl, 1.0, 1.0, noise_std={"engine_speed": 1.0})
+    with pytest.raises(ValueError, match="reference"):
+        run(plant, ctrl, np.ones(7), 1.0)
     with pytest.raises(ValueError, match="rate_filter"):
         fuzzy_controller(PARAMS, DT, rate_filter=0.001)
     with pytest.raises(ValueError, match="at least 2"):
         gain_scheduled_lqr(plant, [1.0], DT, fixed=FIXED)
+
+
+def test_gain_schedule_reproduces_the_design_at_its_points_with_two_inputs(plant):
+    actuated = ("primary_force", "secondary_force")
+    scheduled = gain_scheduled_lqr(plant, [0.8, 1.2, 1.7], DT, fixed=FIXED, actuated=actuated,
+                                   r_force=1e-9)
+    for ratio in (0.8, 1.7):
+        design = design_lqr(plant, ratio, DT, fixed=FIXED, actuated=actuated, r_force=1e-9)
+        single = lqr_controller(plant, design, DT, actuated=actuated)
+        y = design.op.vectors(plant)[0] + np.array([0.0, 1.5, -0.7])
+        u_single = np.array(single.step(0.01, y, ratio)[1]).ravel()
+        u_sched = np.array(scheduled.step(0.01, y, ratio)[1]).ravel()
+        np.testing.assert_allclose(u_sched, u_single, rtol=1e-9)

@@ -232,3 +232,27 @@ def test_terminal_event_ends_the_run_and_keeps_what_came_before():
     assert res.termination["time"] == pytest.approx(t_stop, abs=1e-7)
     assert res.t[-1] <= t_stop < res.t[-1] + 0.01
     assert [ev["name"] for ev in res.events] == ["half_way"]
+
+
+def _ramp_with_guard(t_event, t_singular):
+    """x' = 1 (guard at x = t_event), y' = 1 / (t_singular - t): fails after the guard."""
+    b = ModelBuilder("guarded")
+    x = b.state("x", "-", start=0.0)
+    y = b.state("y", "-", start=1.0)
+    u = b.input("u", "-")
+    b.ode("x", 1.0 + 0.0 * x)
+    b.ode("y", y / (t_singular - u))
+    b.event("stop", t_event - x, terminal=True)
+    return b.build()
+
+
+@pytest.mark.parametrize(("t_event", "t_singular"), [(0.33, 0.8), (0.45, 0.9), (0.5, 0.97)])
+def test_terminal_guard_keeps_the_trajectory_before_it(t_event, t_singular):
+    t = np.linspace(0.0, 1.0, 11)
+    res = simulate(_ramp_with_guard(t_event, t_singular), t, inputs={"u": t})
+    assert res.status == "terminated by event 'stop'"
+    assert res.termination["time"] == pytest.approx(t_event, abs=1e-7)
+    np.testing.assert_allclose(res["x"], res.t, atol=1e-7)  # stored, not zeros
+    np.testing.assert_allclose(res["y"], t_singular / (t_singular - res.t), rtol=1e-5)
+    part = res.until(res.t[-1])
+    assert part.status == res.status and part.termination is res.termination
