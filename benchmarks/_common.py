@@ -16,3 +16,22 @@ def environment() -> dict:
             "scipy": scipy.__version__, "numpy": numpy.__version__,
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                         "processor": platform.machine()}}
+
+
+def parse_run_options(doc: str, argv, *, repeats: int, quick_repeats: int, repeats_help: str,
+                      quick_help: str):
+    """``--repeats`` and ``--quick`` of a benchmark; returns ``(args, repeats)``.
+
+    ``--repeats`` defaults to ``repeats`` (``quick_repeats`` with ``--quick``) and must be >= 1.
+    """
+    import argparse
+
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=None, help=repeats_help)
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    args = parser.parse_args(argv)
+    count = args.repeats if args.repeats is not None else (quick_repeats if args.quick
+                                                            else repeats)
+    if count < 1:
+        parser.error(f"--repeats = {count} must be >= 1")
+    return args, count

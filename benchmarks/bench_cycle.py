@@ -57,7 +57,6 @@ One JSON object is printed to stdout (CasADi's warnings go to stderr).
 
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import os
@@ -67,7 +66,7 @@ from typing import Any
 
 import casadi as cs
 import numpy as np
-from _common import environment
+from _common import environment, parse_run_options
 from scipy.integrate import solve_ivp
 
 from controllers.closed_loop import closed_loop_with_kpis, reference_inputs, run_cycle
@@ -273,17 +272,11 @@ def compare_events(ours: list[dict], theirs: list[dict]) -> dict:
 
 def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark, print the JSON object and return it."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=None,
-                        help="timed runs per route (default 3; 1 with --quick); SciPy runs "
-                             f"once if one run exceeds {SCIPY_SLOW_LIMIT:g} s")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"smoke test: the first {QUICK_DURATION:g} s of the cycle, "
-                             "1 repeat each")
-    args = parser.parse_args(argv)
-    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
-    if repeats < 1:
-        parser.error(f"--repeats = {repeats} must be >= 1")
+    args, repeats = parse_run_options(
+        __doc__, argv, repeats=3, quick_repeats=1,
+        repeats_help="timed runs per route (default 3; 1 with --quick); SciPy runs once if "
+                     f"one run exceeds {SCIPY_SLOW_LIMIT:g} s",
+        quick_help=f"smoke test: the first {QUICK_DURATION:g} s of the cycle, 1 repeat each")
     load_before = os.getloadavg()
 
     powertrain, model, build_s = build_model()

@@ -44,13 +44,12 @@ One JSON object is printed to stdout.
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import time
 
 import numpy as np
-from _common import environment
+from _common import environment, parse_run_options
 from scipy.integrate import solve_ivp
 
 from cvt_casadi import Model, ModelBuilder, TimeSeries, compose, presets, simulate
@@ -185,15 +184,10 @@ def run_case(model: Model, t: np.ndarray, breakpoints: dict, tol: float, repeats
 
 def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark, print the JSON object and return it."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=None,
-                        help="timed runs per route and tolerance (default 5; 2 with --quick)")
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: 5 s of simulated time and 2 repeats")
-    args = parser.parse_args(argv)
-    repeats = args.repeats if args.repeats is not None else (2 if args.quick else 5)
-    if repeats < 1:
-        parser.error(f"--repeats = {repeats} must be >= 1")
+    args, repeats = parse_run_options(
+        __doc__, argv, repeats=5, quick_repeats=2,
+        repeats_help="timed runs per route and tolerance (default 5; 2 with --quick)",
+        quick_help="smoke test: 5 s of simulated time and 2 repeats")
     t_end = 5.0 if args.quick else 20.0
     t = np.linspace(0.0, t_end, round(t_end / OUTPUT_STEP) + 1)
 

@@ -53,7 +53,6 @@ go to stderr).
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import math
@@ -66,7 +65,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import environment
+from _common import environment, parse_run_options
 
 import cvt_casadi
 from cvt_casadi import SimResult, SimulationError, presets, simulate
@@ -438,15 +437,10 @@ def _jsonable(obj: Any) -> Any:
 
 def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark, print the JSON object and return it."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=None,
-                        help="timed runs per route (default 3; 1 with --quick)")
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: 0.02 s, 1 repeat, reference 1e-9, no regime map")
-    args = parser.parse_args(argv)
-    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
-    if repeats < 1:
-        parser.error(f"--repeats = {repeats} must be >= 1")
+    args, repeats = parse_run_options(
+        __doc__, argv, repeats=3, quick_repeats=1,
+        repeats_help="timed runs per route (default 3; 1 with --quick)",
+        quick_help="smoke test: 0.02 s, 1 repeat, reference 1e-9, no regime map")
     t_end = T_END_QUICK if args.quick else T_END
     reference_tol = REFERENCE_TOLERANCE_QUICK if args.quick else REFERENCE_TOLERANCE
 
