@@ -17,7 +17,6 @@ Inputs: ``throttle``, ``brake`` (both [0, 1]), ``primary_pressure_command``,
 from __future__ import annotations
 
 import math
-from typing import Any
 
 from . import geometry
 from ._math import backend
@@ -28,7 +27,6 @@ from .model import Model, ModelBuilder
 from .presets import PassengerCar
 
 LAUNCH_DEVICES = ("torque_converter", "dry_clutch")
-GRAVITY = 9.80665  # m/s^2
 KMH = 3.6  # (km/h) / (m/s)
 RPM = 30.0 / math.pi  # rpm / (rad/s)
 
@@ -136,7 +134,7 @@ def _build(c: PassengerCar, launch: str, v0: float, ratio0: float) -> Model:
     r_p, r_s = geometry.radii_from_ratio(i, vpar.belt_length, vpar.center_distance)
     nu = var.slip(w_p, w_s, i, vpar)
     lam = var.traction_coefficient(nu, i, vpar)
-    t_belt = lam * 2.0 * f_s * r_p / math.cos(vpar.sheave_half_angle)
+    t_belt = var.belt_torque(lam, f_s, r_p, vpar)
     t_cap = var.torque_capacity(f_s, r_p, vpar)
     tau = t_belt / t_cap
     b.ode("ratio", var.shift_rate(i, w_p, f_p, f_s, tau, vpar))
@@ -260,9 +258,3 @@ def energy_balance_terms(launch: str) -> dict[str, list[str]]:
     stored = [] if launch == "torque_converter" else ["damper_spring_power"]
     return {"source": ["engine_power"], "losses": losses, "stored": stored}
 
-
-def describe(model: Model) -> Any:
-    """Plain-text table of the model's signals (name, kind, unit, description)."""
-    rows = [f"{s.name:<32} {s.kind:<10} {s.unit:<8} {s.description}"
-            for s in model.signals.values()]
-    return "\n".join(rows)

@@ -80,11 +80,20 @@ def traction_coefficient(slip: Any, ratio: Any, params: VariatorParams) -> Any:
     return peak * m.sin(shape * m.atan(stiffness * slip))
 
 
+def belt_torque(traction: Any, secondary_force: Any, primary_radius: Any,
+                params: VariatorParams) -> Any:
+    """Belt torque on the primary pulley ``T_p = 2 lambda F_s R_p / cos(beta)`` [N m].
+
+    Seed 001 eq. 33 solved for ``T_p``; ``traction`` is ``lambda`` [-], ``secondary_force``
+    ``F_s`` [N], ``primary_radius`` ``R_p`` [m].
+    """
+    m = backend(traction, secondary_force, primary_radius)
+    return 2.0 * traction * secondary_force * primary_radius / m.cos(params.sheave_half_angle)
+
+
 def torque_capacity(secondary_force: Any, primary_radius: Any, params: VariatorParams) -> Any:
     """Primary torque capacity ``T_p,max = 2 mu F_s R_p / cos(beta)`` [N m]."""
-    m = backend(secondary_force, primary_radius)
-    return 2.0 * params.friction_coefficient * secondary_force * primary_radius / m.cos(
-        params.sheave_half_angle)
+    return belt_torque(params.friction_coefficient, secondary_force, primary_radius, params)
 
 
 def clamping_force_for_torque(torque: Any, primary_radius: Any, safety_factor: float,
@@ -207,8 +216,7 @@ def variator_model(params: VariatorParams, *, symbolic: tuple[str, ...] = (),
     r_p, r_s = geometry.radii_from_ratio(ratio, p.belt_length, p.center_distance)
     nu = slip(w_p, w_s, ratio, p)
     lam = traction_coefficient(nu, ratio, p)
-    cos_beta = backend(ratio).cos(p.sheave_half_angle)
-    t_p = lam * 2.0 * f_s * r_p / cos_beta  # seed 001 eq. 33 solved for T_p
+    t_p = belt_torque(lam, f_s, r_p, p)
     t_max = torque_capacity(f_s, r_p, p)
     tau = t_p / t_max
     rate = shift_rate(ratio, w_p, f_p, f_s, tau, p)
