@@ -73,6 +73,7 @@ from controllers.closed_loop import closed_loop_with_kpis, reference_inputs, run
 from controllers.kpi import cycle_kpis, energy_balance
 from cvt_casadi import Model, SimResult, TimeSeries, cycles, presets
 from cvt_casadi.powertrain import Powertrain
+from cvt_casadi.units import KMH, RPM
 
 CYCLE = "wltc_class3b"
 LAUNCH = "torque_converter"
@@ -81,8 +82,6 @@ OUTPUT_STEP = 1.0  # s
 QUICK_DURATION = 200.0  # s of the cycle with --quick
 SCIPY_SLOW_LIMIT = 120.0  # s: above this for one SciPy run, SciPy runs only once
 MAX_EVENTS = 10_000  # guard against an event loop that does not advance
-RPM = 30.0 / np.pi  # rad/s -> rpm
-KMH = 3.6  # m/s -> km/h
 AIM = {"casadi_median_below_s": 10.0, "speedup_at_least": 10.0}
 
 
@@ -336,8 +335,8 @@ def main(argv: list[str] | None = None) -> dict:
         "kpis": {"casadi": kpis_cas, "scipy_bdf": kpis_sci,
                  "scipy_minus_casadi": kpi_difference},
         "max_deviation": {
-            "vehicle_speed": max_deviation(res_cas, res_sci, "vehicle_speed", KMH, "kmh"),
-            "engine_speed": max_deviation(res_cas, res_sci, "engine_speed", RPM, "rpm"),
+            "vehicle_speed": max_deviation(res_cas, res_sci, "vehicle_speed", 1.0 / KMH, "kmh"),
+            "engine_speed": max_deviation(res_cas, res_sci, "engine_speed", 1.0 / RPM, "rpm"),
         },
         "events": {"casadi": event_summary(res_cas.events),
                    "scipy_bdf": event_summary(res_sci.events),

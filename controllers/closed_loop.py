@@ -10,7 +10,6 @@ converter curves), never a re-typed copy of the physics.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
@@ -24,6 +23,7 @@ from cvt_casadi.parameters import Parameters, quantity
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.results import SimResult
 from cvt_casadi.simulate import TimeSeries, simulate
+from cvt_casadi.units import RPM
 
 from .clamping import ClampingSettings, secondary_force_command
 from .driver import DriverGains, force_demand
@@ -36,8 +36,6 @@ from .pi import (
     proportional_force_gain,
 )
 from .strategies import StrategySettings, _smooth_clip, target_engine_speed, target_ratio
-
-RPM = math.pi / 30.0
 
 
 @dataclasses.dataclass(frozen=True)

@@ -9,8 +9,8 @@ import numpy as np
 from cvt_casadi.model import Model, with_integrals
 from cvt_casadi.powertrain import energy_balance_terms
 from cvt_casadi.results import SimResult
+from cvt_casadi.units import KMH
 
-KMH = 3.6
 #: Integrated signals the KPIs need: ``{state: signal}``.
 KPI_INTEGRALS = {
     "fuel_mass": "fuel_rate", "distance": "vehicle_speed",
@@ -69,8 +69,8 @@ def cycle_kpis(res: SimResult, fuel_density: float) -> dict[str, Any]:
     kpis: dict[str, Any] = {
         "duration_s": float(t[-1] - t[0]),
         "distance_km": distance / 1e3,
-        "speed_error_rms_kmh": float(np.sqrt(np.mean(error**2)) * KMH),
-        "speed_error_max_kmh": float(np.max(np.abs(error)) * KMH),
+        "speed_error_rms_kmh": float(np.sqrt(np.mean(error**2)) / KMH),
+        "speed_error_max_kmh": float(np.max(np.abs(error)) / KMH),
         "fuel_g": fuel * 1e3,
         "fuel_l_per_100km": fuel / fuel_density * 1e3 / (distance / 1e5) if distance > 0
         else float("nan"),

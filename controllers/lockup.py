@@ -11,8 +11,7 @@ from typing import Any
 
 from cvt_casadi.model import ModelBuilder
 from cvt_casadi.parameters import Parameters, quantity
-
-KMH = 1.0 / 3.6
+from cvt_casadi.units import KMH
 
 
 @dataclasses.dataclass(frozen=True)

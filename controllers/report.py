@@ -4,13 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from cvt_casadi.components.engine import plot_fuel_map
 from cvt_casadi.presets import PassengerCar
 from cvt_casadi.results import SimResult
-
-KMH, RPM = 3.6, 30.0 / np.pi
+from cvt_casadi.units import KMH, RPM
 
 
 def cycle_figures(res: SimResult, params: PassengerCar, title: str = "") -> dict[str, Any]:
@@ -24,11 +21,11 @@ def cycle_figures(res: SimResult, params: PassengerCar, title: str = "") -> dict
     figs: dict[str, Any] = {}
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(10, 5.5),
                                    gridspec_kw={"height_ratios": [3, 1]})
-    ax1.plot(t, res["reference_speed"] * KMH, "k", lw=1.0, label="cycle")
-    ax1.plot(t, res["vehicle_speed"] * KMH, "C1", lw=1.0, label="vehicle")
+    ax1.plot(t, res["reference_speed"] / KMH, "k", lw=1.0, label="cycle")
+    ax1.plot(t, res["vehicle_speed"] / KMH, "C1", lw=1.0, label="vehicle")
     ax1.set_ylabel("speed [km/h]")
     ax1.legend()
-    ax2.plot(t, (res["reference_speed"] - res["vehicle_speed"]) * KMH, "C3", lw=0.8)
+    ax2.plot(t, (res["reference_speed"] - res["vehicle_speed"]) / KMH, "C3", lw=0.8)
     ax2.set_ylabel("error [km/h]")
     ax2.set_xlabel("time [s]")
     fig.suptitle(f"{title} speed trace")
@@ -39,8 +36,8 @@ def cycle_figures(res: SimResult, params: PassengerCar, title: str = "") -> dict
     ax1.plot(t, res["ratio"], "C0", lw=1.0, label="ratio")
     ax1.set_ylabel("geometric ratio [-]")
     ax1.legend()
-    ax2.plot(t, res["engine_speed"] * RPM, "C2", lw=0.8, label="engine")
-    ax2.plot(t, res["target_engine_speed"] * RPM, "k", lw=0.6, label="target (OOL)")
+    ax2.plot(t, res["engine_speed"] / RPM, "C2", lw=0.8, label="engine")
+    ax2.plot(t, res["target_engine_speed"] / RPM, "k", lw=0.6, label="target (OOL)")
     ax2.set_ylabel("speed [rpm]")
     ax2.set_xlabel("time [s]")
     ax2.legend()
@@ -50,7 +47,7 @@ def cycle_figures(res: SimResult, params: PassengerCar, title: str = "") -> dict
     fig, ax = plt.subplots(figsize=(8, 6))
     plot_fuel_map(params.engine, ax=ax)
     firing = res["engine_torque"] > 0
-    ax.scatter(res["engine_speed"][firing] * RPM, res["engine_torque"][firing], s=4,
+    ax.scatter(res["engine_speed"][firing] / RPM, res["engine_torque"][firing], s=4,
                c="C3", alpha=0.5, label="operating points")
     ax.legend(loc="lower right", fontsize="small")
     ax.set_title(f"{title} engine operating points on the BSFC map [g/kWh]")

@@ -8,8 +8,7 @@ from typing import Any
 from cvt_casadi._math import backend, smooth_abs
 from cvt_casadi.components.engine import OperatingLineSpeed
 from cvt_casadi.parameters import Parameters, quantity
-
-RPM = 3.141592653589793 / 30.0
+from cvt_casadi.units import RPM
 
 
 @dataclasses.dataclass(frozen=True)

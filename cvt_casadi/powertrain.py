@@ -25,10 +25,9 @@ from .components import driveline, engine, hydraulics, torque_converter, vehicle
 from .components import variator as var
 from .model import Model, ModelBuilder
 from .presets import PassengerCar
+from .units import KMH, RPM
 
 LAUNCH_DEVICES = ("torque_converter", "dry_clutch")
-KMH = 3.6  # (km/h) / (m/s)
-RPM = 30.0 / math.pi  # rpm / (rad/s)
 
 
 class Powertrain:
@@ -203,8 +202,8 @@ def _build(c: PassengerCar, launch: str, v0: float, ratio0: float) -> Model:
     # -- outputs ----------------------------------------------------------------------------------
     fuel = engine.fuel_rate(t_e, w_e, eng)
     out = {
-        "vehicle_speed_kmh": (KMH * v, "km/h"),
-        "engine_speed_rpm": (RPM * w_e, "rpm"),
+        "vehicle_speed_kmh": (v / KMH, "km/h"),
+        "engine_speed_rpm": (w_e / RPM, "rpm"),
         "secondary_speed": (w_s, "rad/s"),
         "engine_torque_steady": (t_steady, "N m"),
         "primary_radius": (r_p, "m"), "secondary_radius": (r_s, "m"),

@@ -31,8 +31,7 @@ from .parameters.road import (
     passenger_car_tyre,
 )
 from .parameters.torque_converter import TorqueConverterParams, passenger_car_torque_converter
-
-RPM = math.pi / 30.0  # rad/s per rpm
+from .units import RPM
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 from cvt_casadi import compose, simulate
 from cvt_casadi.components import engine as eng
-from cvt_casadi.parameters.engine import RPM, passenger_car_engine
+from cvt_casadi.parameters.engine import passenger_car_engine
+from cvt_casadi.units import RPM
 
 P = passenger_car_engine()
 SPEEDS = np.linspace(P.idle_speed, P.max_speed, 20001)

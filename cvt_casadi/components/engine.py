@@ -40,7 +40,8 @@ from scipy.optimize import brentq, lsq_linear, minimize, minimize_scalar
 
 from .._math import backend, smooth_abs
 from ..model import Model, ModelBuilder, ParameterView
-from ..parameters.engine import FULL_LOAD_FIELDS, RPM, EngineParams, full_load_shape
+from ..parameters.engine import FULL_LOAD_FIELDS, EngineParams, full_load_shape
+from ..units import RPM
 
 SPEED_NOMINAL = 300.0  # rad/s, scale of the engine speed
 TORQUE_NOMINAL = 100.0  # N m, scale of engine torques

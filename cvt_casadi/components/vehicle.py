@@ -45,8 +45,8 @@ from ..parameters.road import (
     TyreParams,
 )
 from ..parameters.vehicle import DrivelineParams, VehicleParams
+from ..units import KMH
 
-KMH = 1.0 / 3.6  # m/s per km/h
 SPEED_NOMINAL = 30.0  # m/s
 WHEEL_SPEED_NOMINAL = 100.0  # rad/s
 FORCE_NOMINAL = 1.0e3  # N

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..simulate import TimeSeries
+from ..units import KMH
 
 __all__ = ["STANDSTILL_SPEED", "DriveCycle", "from_arrays", "from_csv", "load", "names"]
 
@@ -44,6 +45,7 @@ STANDSTILL_SPEED = 0.01
 _PACKAGED = ("wltc_class3b", "nedc", "udds", "hwfet")
 
 #: Speed units accepted by ``from_csv``/``from_arrays``: divisor from the unit to m/s.
+# value per m/s; dividing by the exact 3.6 keeps CSV round trips bit-exact
 _UNITS = {"km/h": 3.6, "m/s": 1.0}
 _UNIT_ALIASES = {"km/h": "km/h", "kmh": "km/h", "kph": "km/h", "m/s": "m/s", "mps": "m/s",
                  "ms": "m/s"}
@@ -186,7 +188,7 @@ class DriveCycle:
     @property
     def speed_kmh(self) -> np.ndarray:
         """Speed at the sample times [km/h]."""
-        return self.speed * 3.6
+        return self.speed / KMH
 
     @property
     def acceleration(self) -> np.ndarray:
@@ -297,7 +299,7 @@ class DriveCycle:
         ax.set_xlabel("time [s]")
         ax.set_ylabel("speed [km/h]")
         ax.set_title(f"{self.name}: {self.distance / 1000:.2f} km in {self.duration:g} s, "
-                     f"max {self.max_speed * 3.6:.1f} km/h")
+                     f"max {self.max_speed / KMH:.1f} km/h")
         ax.set_xlim(self.time[0], self.time[-1])
         ax.set_ylim(bottom=0.0)
         ax.grid(True, alpha=0.3)

@@ -15,14 +15,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-import math
 
 import numpy as np
 from scipy.optimize import brentq
 
+from ..units import RPM
 from .base import Parameters, quantity
-
-RPM = math.pi / 30.0  # rad/s per rpm
 
 # Full-load fields that fix the shape coefficients of the full-load curve (computed numerically
 # from them, so they cannot be made symbolic in a model).

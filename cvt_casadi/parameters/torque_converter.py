@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from ..units import RPM
 from .base import Parameters, quantity
 
 CAPACITY_UNIT = "rad/s/(N m)^0.5"
@@ -109,7 +110,7 @@ def passenger_car_torque_converter(**changes: float) -> TorqueConverterParams:
     values = dict(
         # assumption: stall speed 2400 rpm at the engine's 115 N m (typical 2200-2600 rpm for a
         # 1.5 L car), K_0 = w_stall / sqrt(T) = 23.4 rad/s/(N m)^0.5 (224 rpm/(N m)^0.5)
-        stall_capacity_factor=round(2400.0 * math.pi / 30.0 / math.sqrt(engine_max_torque), 1),
+        stall_capacity_factor=round(2400.0 * RPM / math.sqrt(engine_max_torque), 1),
         # assumption: coast capacity about 45 % of the drive capacity at equal slip (the
         # turbine is a poor pump): K_o = 1.5 K_0
         overrun_capacity_factor=35.0,
