@@ -236,9 +236,9 @@ def timed(fn, *args) -> tuple[float, Any]:
     return time.perf_counter() - start, out
 
 
-def kpis_of(res: SimResult, fuel_density: float) -> dict[str, float]:
+def kpis_of(res: SimResult, engine_params: Any) -> dict[str, float]:
     """Cycle KPIs plus the relative energy-balance residual."""
-    kpis = cycle_kpis(res, fuel_density)
+    kpis = cycle_kpis(res, engine_params)
     kpis["energy_balance_relative_residual"] = energy_balance(res, LAUNCH)["relative_residual"]
     return {k: float(v) for k, v in kpis.items()}
 
@@ -303,8 +303,8 @@ def main(argv: list[str] | None = None) -> dict:
     casadi_median = statistics.median(casadi_times)
     scipy_median = statistics.median(scipy_times)
     speedup = scipy_median / casadi_median
-    fuel_density = powertrain.params.engine.fuel_density
-    kpis_cas, kpis_sci = kpis_of(res_cas, fuel_density), kpis_of(res_sci, fuel_density)
+    engine_params = powertrain.params.engine
+    kpis_cas, kpis_sci = kpis_of(res_cas, engine_params), kpis_of(res_sci, engine_params)
     kpi_difference = {k: kpis_sci[k] - kpis_cas[k] for k in kpis_cas if k in kpis_sci}
     result = {
         "benchmark": "closed_loop_cycle",

@@ -6,7 +6,9 @@ from typing import Any
 
 import numpy as np
 
+from cvt_casadi.components.engine import fuel_consumption_l_per_100km
 from cvt_casadi.model import Model, with_integrals
+from cvt_casadi.parameters.engine import EngineParams
 from cvt_casadi.powertrain import energy_balance_terms
 from cvt_casadi.results import SimResult
 from cvt_casadi.units import KMH
@@ -21,11 +23,19 @@ KPI_INTEGRALS = {
 DRIVING_SPEED = 0.5  # m/s: samples above this count as driving for the slip statistics
 
 
+_STATE_OF_SIGNAL = {signal: state for state, signal in KPI_INTEGRALS.items()}
+
+
+def energy_state(signal: str) -> str:
+    """Name of the integrator state that holds the time integral of ``signal``."""
+    return _STATE_OF_SIGNAL.get(signal, f"{signal}_energy")
+
+
 def with_kpi_integrals(model: Model, launch: str) -> Model:
-    """``model`` plus integrator states for the KPIs and the energy balance (all losses)."""
+    """``model`` plus one integrator state per KPI signal and energy-balance term."""
     terms = energy_balance_terms(launch)
-    extra = {f"{name}_energy": name for name in terms["losses"] + terms["stored"]
-             if f"{name}_energy" not in KPI_INTEGRALS}
+    extra = {energy_state(name): name for name in terms["losses"] + terms["stored"]
+             if name not in _STATE_OF_SIGNAL}
     return with_integrals(model, {**KPI_INTEGRALS, **extra}, nominal=1e5)
 
 
@@ -36,8 +46,8 @@ def energy_balance(res: SimResult, launch: str) -> dict[str, float]:
     (``relative_residual``).
     """
     terms = energy_balance_terms(launch)
-    losses = {n: res.final(f"{n}_energy") for n in terms["losses"]}
-    stored = {n: res.final(f"{n}_energy") for n in terms["stored"]}
+    losses = {n: res.final(energy_state(n)) for n in terms["losses"]}
+    stored = {n: res.final(energy_state(n)) for n in terms["stored"]}
     kinetic = res["kinetic_energy"][-1] - res["kinetic_energy"][0]
     source = res.final("engine_energy")
     residual = source - sum(losses.values()) - sum(stored.values()) - kinetic
@@ -47,7 +57,7 @@ def energy_balance(res: SimResult, launch: str) -> dict[str, float]:
             "relative_residual": residual / scale}
 
 
-def cycle_kpis(res: SimResult, fuel_density: float) -> dict[str, Any]:
+def cycle_kpis(res: SimResult, engine_params: EngineParams) -> dict[str, Any]:
     """Speed tracking, fuel, efficiency, slip, clamping and lock-up figures of a run.
 
     Parameters
@@ -55,8 +65,8 @@ def cycle_kpis(res: SimResult, fuel_density: float) -> dict[str, Any]:
     res : SimResult
         A run of a model made with :func:`with_kpi_integrals` (states ``fuel_mass``,
         ``distance``, ...) and the baseline controller's signals.
-    fuel_density : float
-        Fuel density [kg/m^3] for the volume figures.
+    engine_params : EngineParams
+        Engine parameters (fuel density for the volume figures).
     """
     t = res.t
     error = res["reference_speed"] - res["vehicle_speed"]
@@ -72,7 +82,8 @@ def cycle_kpis(res: SimResult, fuel_density: float) -> dict[str, Any]:
         "speed_error_rms_kmh": float(np.sqrt(np.mean(error**2)) / KMH),
         "speed_error_max_kmh": float(np.max(np.abs(error)) / KMH),
         "fuel_g": fuel * 1e3,
-        "fuel_l_per_100km": fuel / fuel_density * 1e3 / (distance / 1e5) if distance > 0
+        "fuel_l_per_100km": fuel_consumption_l_per_100km(fuel, distance, engine_params)
+        if distance > 0
         else float("nan"),
         "fuel_g_per_km": fuel * 1e3 / (distance / 1e3) if distance > 0 else float("nan"),
         "variator_efficiency": (res.final("variator_output_energy")

@@ -129,7 +129,7 @@ def _run_cycle(args: argparse.Namespace) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 1
     done = time.perf_counter()
-    kpis = cycle_kpis(res, params.engine.fuel_density)
+    kpis = cycle_kpis(res, params.engine)
     kpis["energy_balance_relative_residual"] = energy_balance(res, args.launch)[
         "relative_residual"]
     kpis["build_time_s"], kpis["simulation_time_s"] = built - start, done - built

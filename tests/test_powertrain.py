@@ -24,7 +24,7 @@ def wltc_run(request):
 def test_wltc_is_followed_with_plausible_fuel_and_closed_energy_balance(wltc_run):
     launch, res = wltc_run
     assert res.status == "completed" and res.t[-1] == pytest.approx(1800.0)
-    kpis = cycle_kpis(res, CAR.engine.fuel_density)
+    kpis = cycle_kpis(res, CAR.engine)
     assert kpis["speed_error_rms_kmh"] < 2.0
     assert kpis["distance_km"] == pytest.approx(23.27, rel=0.01)
     # a 1560 kg car with a 56 kW engine and a CVT: WLTC figures of 5-8 L/100 km are typical
@@ -80,9 +80,28 @@ def test_other_ratio_laws_drive_the_same_cycle(law):
     cycle = cycles.load("wltc_class3b").slice(0, 600)
     res = run_cycle(powertrain, cycle, model=closed_loop_with_kpis(
         powertrain, BaselineSettings(ratio_law=law)))
-    kpis = cycle_kpis(res, CAR.engine.fuel_density)
+    kpis = cycle_kpis(res, CAR.engine)
     assert kpis["speed_error_rms_kmh"] < 2.0
     assert kpis["ratio_error_rms"] < 0.1
     assert abs(energy_balance(res, "torque_converter")["relative_residual"]) < 0.01
     with pytest.raises(ValueError, match="ratio_law"):
         BaselineSettings(ratio_law="mpc")
+
+
+def test_kpi_model_integrates_each_signal_once():
+    """One integrator state per KPI signal / energy-balance term, no duplicates."""
+    from controllers.kpi import energy_state, with_kpi_integrals
+    from cvt_casadi.powertrain import energy_balance_terms
+    for launch in ("torque_converter", "dry_clutch"):
+        plant = Powertrain(CAR, launch).model
+        model = with_kpi_integrals(plant, launch)
+        added = model.nx - plant.nx
+        terms = energy_balance_terms(launch)
+        states = {energy_state(n) for n in terms["losses"] + terms["stored"]}
+        assert states <= set(model.names("state"))
+        assert energy_state("pump_power") == "pump_energy"
+        assert energy_state("variator_slip_loss") == "slip_energy"
+        assert "pump_power_energy" not in model.names("state")
+        assert added == len(states | {"fuel_mass", "distance", "variator_input_energy",
+                                      "variator_output_energy", "fuel_energy",
+                                      "engine_energy"})
