@@ -78,6 +78,12 @@ class TimeSeries:
         idx = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 1)
         return self.values[idx]
 
+    def step_times(self) -> np.ndarray:
+        """Breakpoints where a held (``"previous"``) series changes value [s]; none if linear."""
+        if self.interpolation != "previous":
+            return np.zeros(0)
+        return self.times[1:][np.diff(self.values) != 0.0]
+
     def interval_coefficients(self, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Value at the start and slope on each interval ``[knots[k], knots[k+1]]``."""
         start = self(knots[:-1])
@@ -148,8 +154,7 @@ class _Plan:
                  for s in self.series.values()]
         self.knots = np.unique(np.concatenate([self.t, *inner]))
         self.output_index = np.searchsorted(self.knots, self.t)
-        steps = np.unique(np.concatenate(
-            [[]] + [s.times for s in self.series.values() if s.interpolation == "previous"]))
+        steps = np.unique(np.concatenate([[]] + [s.step_times() for s in self.series.values()]))
         cuts = np.searchsorted(self.knots, steps[(steps > self.t[0]) & (steps < self.t[-1])])
         bounds = [0, *cuts.tolist(), self.knots.size - 1]
         self.segments = list(itertools.pairwise(bounds))

@@ -256,3 +256,19 @@ def test_terminal_guard_keeps_the_trajectory_before_it(t_event, t_singular):
     np.testing.assert_allclose(res["y"], t_singular / (t_singular - res.t), rtol=1e-5)
     part = res.until(res.t[-1])
     assert part.status == res.status and part.termination is res.termination
+
+
+def test_held_input_restarts_only_where_its_value_changes():
+    """A 1 Hz held series that changes twice gives two restarts, and the exact ramp."""
+    b = ModelBuilder("held_integrator")
+    b.state("x", "-")
+    b.ode("x", b.input("u", "-"))
+    t = np.linspace(0.0, 30.0, 31)
+    values = np.where(t < 10.0, 1.0, np.where(t < 20.0, -2.0, 0.5))
+    series = TimeSeries(t, values, interpolation="previous")
+    np.testing.assert_array_equal(series.step_times(), [10.0, 20.0])
+    assert TimeSeries(t, values).step_times().size == 0
+    res = simulate(b.build(), t, inputs={"u": series}, rtol=1e-10, atol=1e-10)
+    expected = np.concatenate([[0.0], np.cumsum(values[:-1])])
+    np.testing.assert_allclose(res["x"], expected, atol=1e-8)
+    assert res.stats["restarts"] == 2
