@@ -22,6 +22,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from ._threading import serialized
 from .model import Model
 
 __all__ = ["OperatingPoint", "linearize", "linearize_batch", "operating_point", "to_nlsys"]
@@ -58,6 +59,7 @@ def _group(model: Model, name: str) -> str:
     return model.signal(name).kind
 
 
+@serialized
 def operating_point(model: Model, fix: Mapping[str, float], *,
                     guess: Mapping[str, float] | None = None,
                     params: Mapping[str, float] | None = None,
@@ -199,6 +201,7 @@ def _reduced_matrices(model: Model, blocks: dict[str, np.ndarray]) -> tuple[np.n
     return a, b, c, d
 
 
+@serialized
 def linearize(model: Model, op: OperatingPoint, inputs: Sequence[str] | None = None,
               outputs: Sequence[str] | None = None, dt: float | None = None, *,
               steady_tol: float = 1e-6, name: str | None = None) -> Any:
@@ -268,6 +271,7 @@ def linearize(model: Model, op: OperatingPoint, inputs: Sequence[str] | None = N
     return sys
 
 
+@serialized
 def linearize_batch(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None,
                     z: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Jacobian blocks at ``N`` points in one mapped call (for gain scheduling).

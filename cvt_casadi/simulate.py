@@ -23,6 +23,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from ._threading import serialized
 from .model import Model
 from .results import SimResult, SimulationError
 
@@ -249,6 +250,7 @@ def _integrator_options(solver: str, rtol: float, atol: float, max_num_steps: in
     return opts
 
 
+@serialized
 def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
              x0: Mapping[str, float] | Sequence[float] | None = None,
              z0: Mapping[str, float] | None = None,

@@ -12,7 +12,9 @@ Where the points run is chosen with ``executor``:
   shut down by :func:`sweep`;
 - ``"serial"``: a plain loop in the calling process (debugging, tiny sweeps, profiling);
 - any :class:`concurrent.futures.Executor` (thread or process pool, ...): used as given and left
-  running;
+  running; in a thread pool the library's CasADi calls (``simulate``, ``operating_point``,
+  ``linearize``) take turns under one lock, so threads are safe but only processes run them in
+  parallel;
 - a ``dask.distributed.Client`` (the optional ``cluster`` extra, ``pip install
   "cvt-casadi[cluster]"``) when one machine is not enough; it is used through
   ``client.get_executor(pure=False)``, so identical points are each run. dask is never imported
@@ -464,7 +466,8 @@ def _check_picklable(func: Callable[..., Any]) -> None:
         raise TypeError(
             f"sweep: func {func!r:.80} cannot be pickled for worker processes ({_describe(exc)}); "
             f"define it at the top level of an importable module (functools.partial to fix "
-            f"arguments), or use executor='serial' or a ThreadPoolExecutor") from exc
+            f"arguments), or use executor='serial' or a ThreadPoolExecutor (CasADi work in "
+            f"threads is serialised)") from exc
 
 
 # -- public API -----------------------------------------------------------------------------

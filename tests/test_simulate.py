@@ -272,3 +272,27 @@ def test_held_input_restarts_only_where_its_value_changes():
     expected = np.concatenate([[0.0], np.cumsum(values[:-1])])
     np.testing.assert_allclose(res["x"], expected, atol=1e-8)
     assert res.stats["restarts"] == 2
+
+
+def test_threads_sharing_a_model_get_the_serial_results():
+    """Concurrent simulate() calls on one model (shared integrator cache) match serial runs."""
+    from concurrent.futures import ThreadPoolExecutor
+    b = ModelBuilder("ball_threads")
+    h = b.state("height", "m", start=1.0)
+    v = b.state("velocity", "m/s", start=0.0)
+    b.ode("height", v)
+    b.ode("velocity", -9.81)
+    b.event("bounce", h, {"velocity": -0.8 * v})
+    ball = b.build()
+    t = np.linspace(0.0, 3.0, 61)
+
+    def run(h0):
+        res = simulate(ball, t, x0={"height": h0})
+        return len(res.events), res["height"][-1]
+
+    reference = {h0: run(h0) for h0 in (1.0, 5.0)}
+    with ThreadPoolExecutor(4) as pool:
+        out = list(pool.map(run, [1.0, 5.0] * 12))
+    for h0, (n_events, final) in zip([1.0, 5.0] * 12, out, strict=True):
+        assert n_events == reference[h0][0]
+        assert final == pytest.approx(reference[h0][1], abs=1e-9)
