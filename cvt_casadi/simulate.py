@@ -222,7 +222,8 @@ def consistent_algebraics(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndar
         x_, u_, p_ = q[:model.nx], q[model.nx:model.nx + model.nu], q[model.nx + model.nu:]
         _, alg = model.dae_function(x_, z, u_, p_)
         solver = cs.rootfinder(f"{model.name}_z0", "newton", {"x": z, "p": q, "g": alg},
-                               {"error_on_fail": False, "abstol": 1e-12, "max_iter": 100})
+                               {"error_on_fail": False, "abstol": 1e-12, "max_iter": 100,
+                                "show_eval_warnings": False})
         _ROOTFINDERS[model] = solver
     z0 = np.array(solver(guess, np.concatenate([x, u, p]))).ravel()
     _, res = model.dae_function(x, z0, u, p)
@@ -354,13 +355,30 @@ class _Run:
     def integrate(self) -> int:
         """Integrate all segments; return the last grid index reached."""
         for i0, i1 in self.plan.segments:
-            self.Z[:, i0] = consistent_algebraics(
-                self.model, self.X[:, i0], self.plan.input_values[:, i0], self.plan.p,
-                self.Z[:, i0] if i0 else self.plan.z_guess)
+            try:
+                self.Z[:, i0] = consistent_algebraics(
+                    self.model, self.X[:, i0], self.plan.input_values[:, i0], self.plan.p,
+                    self.Z[:, i0] if i0 else self.plan.z_guess)
+            except SimulationError as exc:
+                if i0 == 0:
+                    raise
+                raise self._restart_failure(i0, exc) from exc
             end = self._range(i0, i1)
             if end < i1:
                 return end
         return self.plan.knots.size - 1
+
+    def _restart_failure(self, i0: int, exc: SimulationError) -> SimulationError:
+        """``exc`` (no consistent algebraics after the input step at grid point ``i0``) with the
+        time and the result up to the grid point before the step."""
+        t_step = float(self.plan.knots[i0])
+        partial = _assemble(self.model, self.plan, self.X, self.Z, i0, self.stats)
+        if self.log is not None:
+            partial.events = self.log.entries
+        return SimulationError(
+            f"{exc} (restart after the input step at t = {t_step:.9g} s; the result before "
+            "the step is in .partial)",
+            time=t_step, state=exc.state, solver_message=exc.solver_message, partial=partial)
 
     def _terminal_index(self) -> int | None:
         if self.log is None or self.log.terminal is None:

@@ -296,3 +296,21 @@ def test_threads_sharing_a_model_get_the_serial_results():
     for h0, (n_events, final) in zip([1.0, 5.0] * 12, out, strict=True):
         assert n_events == reference[h0][0]
         assert final == pytest.approx(reference[h0][1], abs=1e-9)
+
+
+def test_failed_algebraic_restart_after_a_step_keeps_the_result_before_it():
+    """alg z^2 = u has no real root once u steps to -1: the error names the step time."""
+    b = ModelBuilder("no_root_after_step")
+    x = b.state("x", "-", start=1.0)
+    z = b.algebraic("z", "-", guess=1.0)
+    u = b.input("u", "-", default=1.0)
+    b.ode("x", -x + z)
+    b.alg("z", z * z - u)
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(SimulationError, match=r"input step at t = 0\.55") as info:
+        simulate(b.build(), t, inputs={"u": TimeSeries([0.0, 0.55], [1.0, -1.0], "previous")})
+    err = info.value
+    assert err.time == pytest.approx(0.55)
+    np.testing.assert_allclose(err.partial.t, t[:6])
+    np.testing.assert_allclose(err.partial["x"], 1.0, atol=1e-6)  # x' = -x + 1 from x = 1
+    np.testing.assert_allclose(err.partial["z"], 1.0, atol=1e-9)
