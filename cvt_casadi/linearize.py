@@ -117,13 +117,18 @@ def operating_point(model: Model, fix: Mapping[str, float], *,
             f"equations ({model.nx} derivatives, {model.nz} residuals, fixed outputs "
             f"{fixed_outputs}); fix or free signals so that they match")
     p = model.vector("parameter", params)
+    unknowns = free_states + model.names("algebraic") + list(free_inputs)
+    unused = [n for n in (guess or {}) if n not in unknowns and n not in fix]
+    if unused:
+        raise ValueError(f"operating_point: guess for {unused} would be ignored: only the "
+                         f"unknowns {unknowns} take guesses (inputs that are neither fixed nor "
+                         "free keep their defaults)")
     values = {**{s.name: s.value for s in model.signals.values()
                  if s.kind in ("state", "algebraic", "input")},
-              **(guess or {}), **fix}
+              **{n: v for n, v in (guess or {}).items() if n in unknowns}, **fix}
     for name, value in fix.items():
         if _group(model, name) == "input":
             model.signal(name).check(value)
-    unknowns = free_states + model.names("algebraic") + list(free_inputs)
     scale = np.array([model.signal(n).nominal for n in unknowns])
     w = cs.SX.sym("w", len(unknowns)) if model.symbol_type == "SX" else cs.MX.sym(
         "w", len(unknowns))

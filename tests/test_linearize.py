@@ -118,3 +118,20 @@ def test_bad_input_is_rejected(plant):
         # 500 N m through a belt clamped with 2 kN cannot be held
         operating_point(plant, {"ratio": 1.0, "input_torque": 500.0,
                                 "secondary_force": 2e3})
+
+
+def test_guesses_only_seed_the_unknowns():
+    """Inputs neither fixed nor free keep their defaults; a guess for them is an error."""
+    from cvt_casadi import ModelBuilder
+
+    b = ModelBuilder("two_inputs")
+    x = b.state("x", "-", start=0.0)
+    u1, u2 = b.input("u1", "-"), b.input("u2", "-", bounds=(-1.0, 1.0))
+    b.ode("x", -x + u1 + u2)
+    b.output("y", 2.0 * x, "-")
+    model = b.build()
+    op = operating_point(model, {"x": 1.0}, free_inputs=["u1"], guess={"u1": 0.3})
+    assert op.u["u2"] == 0.0 and op.u["u1"] == pytest.approx(1.0, abs=1e-9)
+    for bad in ({"u2": 0.5}, {"y": 123.0}):
+        with pytest.raises(ValueError, match="would be ignored"):
+            operating_point(model, {"x": 1.0}, free_inputs=["u1"], guess=bad)
