@@ -193,7 +193,10 @@ def _check_names(model: Model, names: Sequence[str] | None, kind: str) -> list[s
 
 
 def _reduced_matrices(model: Model, blocks: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-    """Eliminate algebraic variables: ``A = f_x - f_z g_z^-1 g_x`` etc."""
+    """Eliminate algebraic variables: ``A = f_x - f_z g_z^-1 g_x`` etc.
+
+    The blocks may carry a leading point axis ``(N, rows, cols)``; the result then does too.
+    """
     a, b = blocks["ode_x"], blocks["ode_u"]
     c, d = blocks["y_x"], blocks["y_u"]
     if model.nz:
@@ -311,12 +314,9 @@ def linearize_batch(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray | 
         arr = np.array(value).reshape(shapes[f], n, cols[v]).transpose(1, 0, 2) if (
             shapes[f] and cols[v]) else np.zeros((n, shapes[f], cols[v]))
         blocks_all[key] = arr
-    out = {"A": [], "B": [], "C": [], "D": []}
-    for k in range(n):
-        mats = _reduced_matrices(model, {key: val[k] for key, val in blocks_all.items()})
-        for label, mat in zip("ABCD", mats, strict=True):
-            out[label].append(mat)
-    return {label: np.array(v) for label, v in out.items()}
+    # numpy's solve and @ broadcast over the leading point axis: one call for all points
+    mats = _reduced_matrices(model, blocks_all)
+    return {label: np.array(mat) for label, mat in zip("ABCD", mats, strict=True)}
 
 
 def to_nlsys(model: Model, params: Mapping[str, float] | None = None,

@@ -135,3 +135,21 @@ def test_guesses_only_seed_the_unknowns():
     for bad in ({"u2": 0.5}, {"y": 123.0}):
         with pytest.raises(ValueError, match="would be ignored"):
             operating_point(model, {"x": 1.0}, free_inputs=["u1"], guess=bad)
+
+
+def test_batch_linearisation_of_a_dae_eliminates_the_algebraics():
+    """x' = -z x + u, 0 = z - k x^2 is x' = -k x^3 + u: A = -3 k x^2, B = 1, C = 2 k x."""
+    from cvt_casadi import ModelBuilder
+
+    b = ModelBuilder("cubic_dae")
+    x, z, u = b.state("x", "-", start=1.0), b.algebraic("z", "-"), b.input("u", "-")
+    k = b.parameter("k", 2.0, "-")
+    b.ode("x", -z * x + u)
+    b.alg("z", z - k * x * x)
+    b.output("z_out", z, "-")
+    xs = np.linspace(-1.5, 2.0, 5)
+    batch = linearize_batch(b.build(), xs[:, None], np.zeros((5, 1)), z=2.0 * xs[:, None] ** 2)
+    np.testing.assert_allclose(batch["A"][:, 0, 0], -6.0 * xs**2, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(batch["B"][:, 0, 0], 1.0)
+    np.testing.assert_allclose(batch["C"][:, 0, 0], 4.0 * xs, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(batch["D"], 0.0)
