@@ -129,8 +129,11 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     e_int = b.state("speed_error_integral", "m", nominal=1.0)
     limit = s.driver.integral_limit
     error = v_ref - v
+    # stop integrating once |e_int| passes 0.9 limit in the direction of the error; the
+    # smooth sign keeps the full integration rate near zero error
+    error_sign = error / smooth_abs(error, 0.01)
     b.ode("speed_error_integral",
-          error * (1.0 - smooth_step(e_int * error - 0.9 * limit * abs(error), 0.1)))
+          error * (1.0 - smooth_step(e_int * error_sign - 0.9 * limit, 0.02 * limit)))
     f_dem = force_demand(v_ref, a_ref, v, e_int, c, s.driver)
 
     # launch-device torque multiplication seen by the controller

@@ -105,3 +105,22 @@ def test_kpi_model_integrates_each_signal_once():
         assert added == len(states | {"fuel_mass", "distance", "variator_input_energy",
                                       "variator_output_energy", "fuel_energy",
                                       "engine_energy"})
+
+
+@pytest.mark.parametrize("error", [1e-3, 1e-2, 0.5, -0.5])
+def test_driver_integrates_small_and_large_errors_at_full_rate(error):
+    """d(e_int)/dt = v_ref - v away from the anti-windup bound (no slow-down near zero)."""
+    from controllers.closed_loop import baseline_closed_loop
+    model = baseline_closed_loop(Powertrain(CAR, "torque_converter"))
+    x = model.vector("state")
+    v = x[model.index("vehicle_speed")]
+    values = {"reference_speed": v + error, "reference_acceleration": 0.0}
+    ode, _ = model.dae_function(x, [], model.vector("input", values), model.vector("parameter"))
+    rate = float(ode[model.index("speed_error_integral")])
+    assert rate == pytest.approx(error, rel=0.02)
+    if abs(error) < 0.1:
+        return  # tiny errors may creep on past the bound (smooth sign); nothing to check
+    limit = 20.0  # DriverGains.integral_limit: at the bound the integration stops
+    x[model.index("speed_error_integral")] = np.sign(error) * limit
+    ode, _ = model.dae_function(x, [], model.vector("input", values), model.vector("parameter"))
+    assert abs(float(ode[model.index("speed_error_integral")])) < 1e-3 * abs(error)
