@@ -134,7 +134,8 @@ class LQRDesign:
 
     op: OperatingPoint
     gain: np.ndarray  #: (nu, nx + 1): state deviations and the integrated ratio error
-    closed_loop_poles: np.ndarray  #: discrete poles of the augmented closed loop
+    closed_loop_poles: np.ndarray  #: poles of the augmented closed loop (discrete if dt)
+    dt: float | None = None  #: sample time of the design [s]; None: continuous design
 
 
 def _ratio_point(plant: Model, ratio: float, fixed: Mapping[str, float]) -> OperatingPoint:
@@ -173,7 +174,7 @@ def design_lqr(plant: Model, ratio: float, dt: float | None, *, fixed: Mapping[s
     else:
         a_aug = np.block([[a, np.zeros((n, 1))], [dt * np.eye(n)[i_ratio][None, :], np.eye(1)]])
         gain, _, poles = control.dlqr(a_aug, b_aug, q, r_force * np.eye(b.shape[1]))
-    return LQRDesign(op, np.asarray(gain), np.asarray(poles))
+    return LQRDesign(op, np.asarray(gain), np.asarray(poles), dt)
 
 
 FORCE_LIMITS = (0.0, 5e4)  # N: clamping forces a pulley cylinder can apply
@@ -200,7 +201,17 @@ def _lqr_step(plant: Model, actuated: Sequence[str], dt: float, x_op, u_op, gain
 
 def lqr_controller(plant: Model, design: LQRDesign, dt: float,
                    actuated: Sequence[str] = ("primary_force",)) -> DiscreteController:
-    """A single-point LQR: the design's operating point, shifted to the reference ratio."""
+    """A single-point LQR: the design's operating point, shifted to the reference ratio.
+
+    Raises
+    ------
+    ValueError
+        ``dt`` is not the sample time the design was made for.
+    """
+    dt = _check_dt(dt)
+    if design.dt is None or not math.isclose(design.dt, dt, rel_tol=1e-9):
+        raise ValueError(f"dt = {dt!r} s does not match the design's sample time "
+                         f"dt = {design.dt!r} s: design_lqr(..., dt={dt!r}) for this controller")
     x_op = design.op.vectors(plant)[0]
     u_op = np.array([design.op.u[n] for n in actuated])
     i_ratio = plant.index("ratio", "state")
@@ -213,7 +224,7 @@ def lqr_controller(plant: Model, design: LQRDesign, dt: float,
     step = _lqr_step(plant, actuated, dt, xop, lambda y, r: cs.DM(u_op),
                      lambda y, r: cs.DM(design.gain))
     return DiscreteController("lqr", tuple(plant.names("state")), tuple(actuated), ("lqr_q",),
-                              np.zeros(1), step, _check_dt(dt))
+                              np.zeros(1), step, dt)
 
 
 def gain_scheduled_lqr(plant: Model, ratios: Sequence[float], dt: float, *,

@@ -147,6 +147,12 @@ def test_bad_input_is_rejected(plant):
         fuzzy_controller(PARAMS, DT, rate_filter=0.001)
     with pytest.raises(ValueError, match="at least 2"):
         gain_scheduled_lqr(plant, [1.0], DT, fixed=FIXED)
+    design = design_lqr(plant, 1.0, DT, fixed=FIXED)
+    assert design.dt == DT
+    with pytest.raises(ValueError, match="design's sample time"):
+        lqr_controller(plant, design, 2 * DT)
+    with pytest.raises(ValueError, match="design's sample time"):
+        lqr_controller(plant, design_lqr(plant, 1.0, None, fixed=FIXED), DT)
 
 
 def test_gain_schedule_reproduces_the_design_at_its_points_with_two_inputs(plant):
