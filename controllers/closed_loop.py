@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from cvt_casadi import cycles as cycle_data
-from cvt_casadi._math import smooth_abs, smooth_step
+from cvt_casadi._math import smooth_abs, smooth_clamp, smooth_max, smooth_step
 from cvt_casadi.components import engine, hydraulics, torque_converter
 from cvt_casadi.components.engine import ool_speed_function
 from cvt_casadi.model import Model, ModelBuilder, compose
@@ -35,7 +35,7 @@ from .pi import (
     primary_force_command,
     proportional_force_gain,
 )
-from .strategies import StrategySettings, _smooth_clip, target_engine_speed, target_ratio
+from .strategies import StrategySettings, target_engine_speed, target_ratio
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,7 +105,7 @@ def _lqr_ratio_gains(variator: Any, schedule: tuple[float, ...]) -> tuple:
 
 
 def _clip01(x: Any, width: float) -> Any:
-    return _smooth_clip(x, 0.0, 1.0, width)
+    return smooth_clamp(x, 0.0, 1.0, width)
 
 
 def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | None = None
@@ -155,12 +155,11 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     # the inverse map is defined between the motoring and the full-load torque: clip first
     t_low = engine.motoring_torque(w_e, eng) + 0.5
     t_high = engine.full_load_torque(w_e, eng) - 0.5
-    t_dem = _smooth_clip(t_dem, t_low, t_high, 1.0)
+    t_dem = smooth_clamp(t_dem, t_low, t_high, 1.0)
     th_torque = engine.throttle_for_torque(t_dem, w_e, eng)
     th_idle = s.engine.idle_throttle + s.engine.idle_speed_gain * (eng.idle_speed - w_e)
     width = s.engine.throttle_width
-    throttle = _clip01(0.5 * (th_torque + th_idle + smooth_abs(th_torque - th_idle, width)),
-                       width)
+    throttle = _clip01(smooth_max(th_torque, th_idle, width), width)
     brake = _clip01(-f_dem * r_w / c.brakes.max_brake_torque, width)
     b.output("throttle_request", throttle, "-")
     b.output("brake_request", brake, "-")
@@ -223,7 +222,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     kappa = f_eq / meas["secondary_clamping_force"]
     f_s_shift = (f_p_floor + (f_eq - f_p_cmd)) / kappa
     f_s_safe = secondary_force_command(t_prim, ratio, vpar, s.clamping)
-    f_s_cmd = 0.5 * (f_s_safe + f_s_shift + smooth_abs(f_s_safe - f_s_shift, 200.0))
+    f_s_cmd = smooth_max(f_s_safe, f_s_shift, 200.0)
     b.output("secondary_force_request", f_s_cmd, "N", nominal=1e4)
     b.output("secondary_pressure_request",
              hydraulics.pressure_for_force(f_s_cmd, hyd.secondary_piston_area,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from cvt_casadi._math import backend, smooth_abs
+from cvt_casadi._math import backend, smooth_abs, smooth_clamp
 from cvt_casadi.components.engine import OperatingLineSpeed
 from cvt_casadi.parameters import Parameters, quantity
 from cvt_casadi.units import RPM
@@ -29,18 +29,12 @@ class StrategySettings(Parameters):
                                         description="low-pass of the power demand for the OOL")
 
 
-def _smooth_clip(x: Any, low: Any, high: Any, width: float) -> Any:
-    """``min(max(x, low), high)`` with rounded corners of size ``width``."""
-    lo = 0.5 * (x + low + smooth_abs(x - low, width))
-    return 0.5 * (lo + high - smooth_abs(lo - high, width))
-
-
 def target_engine_speed(power_demand: Any, ool: OperatingLineSpeed,
                         settings: StrategySettings) -> Any:
     """Engine speed on the optimal operating line for ``power_demand`` [W] -> [rad/s]."""
     m = backend(power_demand)
     power = settings.power_margin * m.fmax(power_demand, 0.0)
-    return _smooth_clip(ool(power), settings.min_engine_speed, settings.max_engine_speed,
+    return smooth_clamp(ool(power), settings.min_engine_speed, settings.max_engine_speed,
                         10.0)
 
 
@@ -49,4 +43,4 @@ def target_ratio(engine_speed_target: Any, secondary_speed: Any,
     """Geometric ratio that puts the engine at ``engine_speed_target`` [-], within limits."""
     i_min, i_max = ratio_limits
     speed = smooth_abs(secondary_speed, settings.speed_width)
-    return _smooth_clip(engine_speed_target / speed, i_min, i_max, settings.ratio_width)
+    return smooth_clamp(engine_speed_target / speed, i_min, i_max, settings.ratio_width)

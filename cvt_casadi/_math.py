@@ -44,6 +44,21 @@ def smooth_abs(x: Any, width: float) -> Any:
     return m.sqrt(x * x + width * width)
 
 
+def smooth_max(a: Any, b: Any, width: Any) -> Any:
+    """Smooth ``max(a, b)``: ``0.5 (a + b + sqrt((a - b)^2 + w^2))``, never below either."""
+    return 0.5 * (a + b + smooth_abs(a - b, width))
+
+
+def smooth_clamp(x: Any, low: Any, high: Any, width: Any) -> Any:
+    """Smooth saturation of ``x`` to ``[low, high]``.
+
+    ``0.5 (low + high + sqrt((x - low)^2 + w^2) - sqrt((x - high)^2 + w^2))``: increasing
+    in ``x``, strictly inside ``(low, high)``, within ``w / 2`` of the hard clamp and within
+    ``w^2 / (4 d)`` of ``x`` at a distance ``d`` from both bounds.
+    """
+    return 0.5 * (low + high + smooth_abs(x - low, width) - smooth_abs(x - high, width))
+
+
 def smooth_step(x: Any, width: float) -> Any:
     """Smooth Heaviside step ``0.5 (1 + tanh(x / width))``, from 0 to 1 over about 4 widths."""
     m = backend(x)

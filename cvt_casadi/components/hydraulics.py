@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .._math import backend, smooth_abs
+from .._math import backend, smooth_clamp, smooth_max
 from ..model import Model, ModelBuilder
 from ..parameters.hydraulics import HydraulicsParams
 
@@ -38,16 +38,6 @@ FORCE_NOMINAL = 1.0e4  # N
 SPEED_NOMINAL = 300.0  # rad/s
 TORQUE_NOMINAL = 5.0  # N m, pump torque
 POWER_NOMINAL = 1.0e3  # W, pump power
-
-
-def smooth_clamp(x: Any, low: Any, high: Any, width: Any) -> Any:
-    """Smooth saturation of ``x`` to ``[low, high]``.
-
-    ``0.5 (low + high + sqrt((x - low)^2 + w^2) - sqrt((x - high)^2 + w^2))``: increasing
-    in ``x``, strictly inside ``(low, high)``, within ``w / 2`` of the hard clamp and within
-    ``w^2 / (4 d)`` of ``x`` at a distance ``d`` from both bounds.
-    """
-    return 0.5 * (low + high + smooth_abs(x - low, width) - smooth_abs(x - high, width))
 
 
 def saturated_command(command: Any, p: HydraulicsParams) -> Any:
@@ -107,8 +97,7 @@ def line_pressure(primary_pressure: Any, secondary_pressure: Any, p: HydraulicsP
     The smooth maximum ``0.5 (p_p + p_s + sqrt((p_p - p_s)^2 + w^2))`` is never below the
     larger pressure; the result is smoothly clamped to ``[0, max_pressure]``.
     """
-    larger = 0.5 * (primary_pressure + secondary_pressure
-                    + smooth_abs(primary_pressure - secondary_pressure, p.pressure_width))
+    larger = smooth_max(primary_pressure, secondary_pressure, p.pressure_width)
     return smooth_clamp(larger + p.line_pressure_margin, 0.0, p.max_pressure, p.pressure_width)
 
 

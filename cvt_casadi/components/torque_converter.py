@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .._math import backend, smooth_abs, smooth_step
+from .._math import backend, smooth_abs, smooth_max, smooth_step
 from ..model import Model, ModelBuilder
 from ..parameters.torque_converter import TorqueConverterParams
 
@@ -121,7 +121,7 @@ def reference_speed(impeller_speed: Any, turbine_speed: Any,
     """Smooth ``max(|w_i|, |w_t|)`` [rad/s]; at least ``speed_width``."""
     width = params.speed_width
     a, b = smooth_abs(impeller_speed, width), smooth_abs(turbine_speed, width)
-    return 0.5 * (a + b + smooth_abs(a - b, width))
+    return smooth_max(a, b, width)
 
 
 def converter_slip(impeller_speed: Any, turbine_speed: Any,
