@@ -130,8 +130,7 @@ def operating_point(model: Model, fix: Mapping[str, float], *,
         if _group(model, name) == "input":
             model.signal(name).check(value)
     scale = np.array([model.signal(n).nominal for n in unknowns])
-    w = cs.SX.sym("w", len(unknowns)) if model.symbol_type == "SX" else cs.MX.sym(
-        "w", len(unknowns))
+    w = model.symbol_class.sym("w", len(unknowns))
     sym = {n: w[k] * scale[k] for k, n in enumerate(unknowns)}
 
     def assemble(kind: str):

@@ -316,6 +316,8 @@ class Model:
         self.name = name
         self.symbol_type = symbol_type
         self._sym = _symbol_factory(symbol_type)
+        #: CasADi symbol class of the model (``casadi.SX`` or ``casadi.MX``)
+        self.symbol_class = self._sym
         self.signals: dict[str, Signal] = {}
         for s in signals:
             if s.name in self.signals:

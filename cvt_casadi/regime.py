@@ -61,7 +61,7 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
         res = simulate(model, t, inputs=inputs, x0=x0, rtol=rtol, atol=rtol)
         status = res.status
     except SimulationError as err:
-        res, status = err.partial, f"solver failure: {err.solver_message.splitlines()[-1]}"
+        res, status = err.partial, f"solver failure: {err.reason}"
     if res is None or len(res) == 0:
         return {"transmits": False, "status": status, "t_end": 0.0, "final_ratio": math.nan,
                 "forced_steady_state": False}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -182,3 +183,15 @@ class SimulationError(RuntimeError):
         self.state = dict(state)
         self.solver_message = solver_message
         self.partial = partial
+
+    @property
+    def reason(self) -> str:
+        """The SUNDIALS flag (or the last line) of :attr:`solver_message`."""
+        return solver_reason(self.solver_message)
+
+
+def solver_reason(message: str) -> str:
+    """The SUNDIALS flag (e.g. ``CV_TOO_MUCH_WORK``) or else the last line of ``message``."""
+    reason = re.findall(r'returned "([A-Z_]+)"', message)
+    lines = message.strip().splitlines()
+    return reason[-1] if reason else (lines[-1] if lines else "")

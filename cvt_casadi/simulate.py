@@ -14,7 +14,6 @@ import contextlib
 import itertools
 import math
 import os
-import re
 import sys
 import weakref
 from collections.abc import Mapping, Sequence
@@ -25,7 +24,7 @@ import numpy as np
 
 from ._threading import serialized
 from .model import Model
-from .results import SimResult, SimulationError
+from .results import SimResult, SimulationError, solver_reason
 
 __all__ = ["SimResult", "SimulationError", "TimeSeries", "simulate"]
 
@@ -188,7 +187,7 @@ def _scaled_dae(model: Model) -> dict:
     time ``t_0``, so inputs are ``u = offset + slope (t_0 + t)``.  Calls over grids of the
     same shape at different times then share one (cached) integrator.
     """
-    sym = cs.SX if model.symbol_type == "SX" else cs.MX
+    sym = model.symbol_class
     xs, zs = sym.sym("xs", model.nx), sym.sym("zs", model.nz)
     ctrl = sym.sym("ctrl", 2 * model.nu)
     t, t0 = sym.sym("t"), sym.sym("t0")
@@ -216,7 +215,7 @@ def consistent_algebraics(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndar
         return np.zeros(0)
     solver = _ROOTFINDERS.get(model)
     if solver is None:
-        sym = cs.SX if model.symbol_type == "SX" else cs.MX
+        sym = model.symbol_class
         z = sym.sym("z", model.nz)
         q = sym.sym("q", model.nx + model.nu + model.np)
         x_, u_, p_ = q[:model.nx], q[model.nx:model.nx + model.nu], q[model.nx + model.nu:]
@@ -526,7 +525,7 @@ class _Run:
         named = dict(zip(model.names("state"), map(float, state), strict=True))
         state_txt = ", ".join(f"{n} = {v:.6g}" for n, v in named.items())
         return SimulationError(
-            f"simulation of '{model.name}' ({self.solver}) failed: {_solver_reason(message)}. "
+            f"simulation of '{model.name}' ({self.solver}) failed: {solver_reason(message)}. "
             f"The solution was reached up to t = {reached:.9g} s (grid interval "
             f"[{plan.knots[k]:g}, {plan.knots[k + 1]:g}] s). State there: {state_txt}. The "
             "partial result up to the last grid point reached is in .partial",
@@ -586,7 +585,7 @@ class _EventLog(cs.Callback):
 
 def _event_dae(model: Model, dae: dict, log: _EventLog, opts: dict) -> tuple[dict, dict]:
     """Add event indicators, a halted flag and the logged transition to a scaled DAE."""
-    sym = cs.SX if model.symbol_type == "SX" else cs.MX
+    sym = model.symbol_class
     halted = sym.sym("halted")
     x_nom, z_nom = model.nominal_vector("state"), model.nominal_vector("algebraic")
     nu = model.nu
@@ -720,7 +719,3 @@ def _raise_if_not_finite(model: Model, plan: _Plan, result: SimResult, solver: s
         solver_message="non-finite values", partial=partial)
 
 
-def _solver_reason(message: str) -> str:
-    """The SUNDIALS flag (or the last line) of an integrator error message."""
-    reason = re.findall(r'returned "([A-Z_]+)"', message)
-    return reason[-1] if reason else message.strip().splitlines()[-1]

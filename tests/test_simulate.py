@@ -314,3 +314,14 @@ def test_failed_algebraic_restart_after_a_step_keeps_the_result_before_it():
     np.testing.assert_allclose(err.partial.t, t[:6])
     np.testing.assert_allclose(err.partial["x"], 1.0, atol=1e-6)  # x' = -x + 1 from x = 1
     np.testing.assert_allclose(err.partial["z"], 1.0, atol=1e-9)
+
+
+def test_simulation_error_reason_is_the_sundials_flag_or_the_last_line():
+    flagged = SimulationError("x", time=1.0, state={}, partial=None, solver_message=(
+        'Error in Function::call for \'f\' [IntegratorInternal] at .../integrator.cpp:\n'
+        'CVode returned "CV_TOO_MUCH_WORK". Consult CVODE documentation.'))
+    assert flagged.reason == "CV_TOO_MUCH_WORK"
+    plain = SimulationError("x", time=1.0, state={}, partial=None,
+                            solver_message="first line\nnewton rootfinder did not converge\n")
+    assert plain.reason == "newton rootfinder did not converge"
+    assert SimulationError("x", time=0.0, state={}, partial=None, solver_message="").reason == ""
