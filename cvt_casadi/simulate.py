@@ -384,6 +384,10 @@ class _Run:
             return None
         return int(np.searchsorted(self.plan.knots, self.log.terminal["time"], "right")) - 1
 
+    def _log_mark(self) -> int:
+        """Number of event-log entries so far (the mark :meth:`_rollback` returns to)."""
+        return len(self.log.entries) if self.log is not None else 0
+
     def _rollback(self, n_logged: int) -> None:
         """Forget what a failed or repeated attempt logged after entry ``n_logged``."""
         if self.log is not None:
@@ -418,7 +422,7 @@ class _Run:
         """Integrate grid points ``i0..i1``; return the last index reached (``i1`` or less)."""
         if self._guard_violated_at(i0):
             return i0
-        n_logged = len(self.log.entries) if self.log is not None else 0
+        n_logged = self._log_mark()
         try:
             self._call(i0, i1)
         except RuntimeError as err:
@@ -453,14 +457,13 @@ class _Run:
         """
         t0, t1 = self.plan.knots[k], self.plan.knots[k + 1]
         for depth in range(1, max_depth + 1):
-            n_logged = len(self.log.entries) if self.log is not None else 0
+            n_logged = self._log_mark()
             try:
                 self._call(k, k + 1, times=np.linspace(t0, t1, 2**depth + 1))
             except RuntimeError:
                 if self._terminal_index() is not None:
                     return True
-                if self.log is not None:
-                    del self.log.entries[n_logged:]
+                self._rollback(n_logged)
                 continue
             self.X[:, k + 1], self.Z[:, k + 1] = self.x_probe, self.z_probe
             self.stats["subdivided"] = self.stats.get("subdivided", 0) + 1
@@ -509,15 +512,13 @@ class _Run:
         state = self.X[:, k].copy()
         while hi - lo > 1e-6 * (plan.knots[k + 1] - plan.knots[k]):
             mid = 0.5 * (lo + hi)
-            n_logged = len(self.log.entries) if self.log is not None else 0
+            n_logged = self._log_mark()
             try:
                 self._call(k, k + 1, plan.knots[k] + mid)
                 state, lo = self.x_probe, mid
             except RuntimeError:
                 hi = mid
-            if self.log is not None:
-                del self.log.entries[n_logged:]
-                self.log.terminal = None
+            self._rollback(n_logged)
         reached = plan.knots[k] + lo
         partial = _assemble(model, plan, self.X, self.Z, k + 1, self.stats)
         if self.log is not None:
@@ -632,12 +633,12 @@ def _integrator(model: Model, solver: str, grid: np.ndarray,
     """The integrator of ``model`` over ``grid`` and its event callback (cached per model).
 
     Building an integrator and its derivative functions costs far more than a short run, so
-    the last few are kept per model and reused; the event callback writes into whatever
+    the 64 most recently used are kept per model and reused; the event callback writes into whatever
     record the caller attaches before each call.
     """
     cache = _INTEGRATORS.setdefault(model, {})
     key = (solver, np.round(grid, 12).tobytes(), repr(sorted(opts.items())))
-    entry = cache.get(key)
+    entry = cache.pop(key, None)  # re-inserted below: the dict order is least recently used
     if entry is None:
         if len(cache) >= _CACHE_SIZE:
             cache.pop(next(iter(cache)))
@@ -648,7 +649,7 @@ def _integrator(model: Model, solver: str, grid: np.ndarray,
         with _without_event_notice(callback is not None):
             integ = cs.integrator(f"{model.name}_sim", solver, dae, grid[0], grid, int_opts)
         entry = (integ, callback)
-        cache[key] = entry
+    cache[key] = entry
     return entry
 
 
