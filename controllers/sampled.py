@@ -30,7 +30,7 @@ from cvt_casadi.parameters import VariatorParams
 from cvt_casadi.results import SimResult
 from cvt_casadi.simulate import TimeSeries
 
-from .pi import RatioPIGains, equilibrium_force, proportional_force_gain
+from .pi import RatioPIGains, equilibrium_force, primary_force_command, proportional_force_gain
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,7 +86,7 @@ def pi_controller(variator: VariatorParams, dt: float, gains: RatioPIGains | Non
     k = proportional_force_gain(w_p, variator, g)
     error = r - ratio
     f_eq = equilibrium_force(ratio, t_p, f_s, variator)
-    u_raw = f_eq - k * (error + g.integral_corner * xc)
+    u_raw = primary_force_command(r, ratio, xc, f_eq, w_p, variator, g)
     u = cs.fmin(cs.fmax(u_raw, force_limits[0]), force_limits[1])
     # back-calculation: the clipped force in ratio units feeds back into the integrator
     xc_next = xc + dt * (error - g.anti_windup * (u - u_raw) / k)

@@ -158,7 +158,7 @@ def operating_point(model: Model, fix: Mapping[str, float], *,
     w0 = np.array([values[n] for n in unknowns], dtype=float) / scale
     sol = solver(x0=w0, lbg=0.0, ubg=0.0, lbx=bounds_lo, ubx=bounds_hi)
     w_opt = np.array(sol["x"]).ravel()
-    residual = np.abs(np.array(cs.Function("r", [w], [g])(w_opt)).ravel())
+    residual = np.abs(np.array(sol["g"]).ravel())
     labels = ([f"d{n}/dt" for n in model.names("state")] + model.names("algebraic")
               + [f"{n} - {fix[n]:g}" for n in fixed_outputs])
     if residual.size and (not np.all(np.isfinite(residual)) or residual.max() > 1e3 * tol):
