@@ -313,53 +313,52 @@ def shift_rate(ratio: Any, primary_speed: Any, primary_force: Any, secondary_for
     return _end_stops(ratio, free, params)
 
 
-def add_variator(asm: Assembly, p: Any, *, primary: str = "primary_speed",
-                 secondary: str = "secondary_speed", initial_ratio: float = 1.0) -> None:
-    """Submodel: the control-oriented variator between shafts ``primary`` and ``secondary``.
+def add_ratio_state(asm: Assembly, p: Any, initial_ratio: float = 1.0) -> Any:
+    """Declare the state ``ratio`` bounded by the geometry's ratio limits; return its symbol.
 
-    Reads the clamping forces ``primary_force`` and ``secondary_force`` [N] (inputs of a bench,
-    or outputs of the hydraulics submodel) from the assembly; declares the state ``ratio``
-    (bounded by the geometry's ratio limits); puts the belt torque ``-T_p`` on the primary
-    shaft and ``i T_p`` on the secondary (seed 001 eqs. 36-40), the loss torques of
-    :func:`loss_torques` against each shaft's rotation and the pulley inertias on both.
-    Power outputs: ``variator_input_power = (T_p + T_loss,p) w_p`` (shaft power into the
-    primary), ``variator_output_power = (i T_p - T_loss,s) w_s``; their difference is
-    ``variator_slip_loss + variator_torque_loss``.  ``p`` is a
-    :class:`~cvt_casadi.parameters.VariatorParams` or a parameter view of one (symbolic
-    fields).
+    The admissible range is the geometric one widened by the reach of the smooth end stops (a
+    state may pass a stop by a few ``ratio_stop_width`` before the stop drives it back).
     """
     numeric = numeric_parameters(p)
     i_min, i_max = numeric.ratio_limits
     if not i_min <= initial_ratio <= i_max:
         raise ValueError(f"initial_ratio = {initial_ratio!r} is out of range: must be within "
                          f"the admissible ratio range [{i_min:.6g}, {i_max:.6g}]")
-    # admissible: the geometric range, widened by the reach of the smooth end stops (a state
-    # may pass a stop by a few ratio_stop_width before the stop drives it back)
     reach = 5.0 * numeric.ratio_stop_width
-    ratio = asm.state("ratio", start=initial_ratio, bounds=(i_min - reach, i_max + reach))
-    w_p, w_s = asm.speed(primary), asm.speed(secondary)
-    f_p, f_s = asm["primary_force"], asm["secondary_force"]
+    return asm.state("ratio", start=initial_ratio, bounds=(i_min - reach, i_max + reach))
 
-    r_p, r_s = geometry.radii_from_ratio(ratio, p.belt_length, p.center_distance)
-    nu = slip(w_p, w_s, ratio, p)
-    lam = traction_coefficient(nu, ratio, p)  # Bonsen's form: defined with F_s
-    t_p = belt_torque(lam, f_s, r_p, p)
-    tau_p, tau_s, tau = torque_ratios(lam, f_p, f_s, p)
-    rate = shift_rate(ratio, w_p, f_p, f_s, tau_s, p)
-    loss_p, loss_s = loss_torques(ratio, f_p, f_s, t_p, w_p, w_s, r_p, r_s, p)
-    asm.ode("ratio", rate)
-    asm.inertia(primary, p.primary_inertia)
-    asm.inertia(secondary, p.secondary_inertia)
-    asm.torque(primary, -t_p - loss_p)
-    asm.torque(secondary, ratio * t_p - loss_s)
 
+def traction_usage(traction: Any, ratio: Any, params: VariatorParams) -> Any:
+    """Share of the traction peak in use ``|lambda| / lambda_peak(i)`` [-].
+
+    Below 1 the belt works on the rising (micro-slip) branch of the traction curve; 1 is the
+    peak, beyond which macro-slip runs away.  ``|lambda|`` is smoothed over 1e-4.
+    """
+    return smooth_abs(traction, 1e-4) / traction_peak(ratio, params)[0]
+
+
+def slip_margin(slip_value: Any, ratio: Any, params: VariatorParams) -> Any:
+    """Slip margin to the traction peak ``1 - |nu| / nu_peak(i)`` [-].
+
+    Positive on the micro-slip branch, zero at the peak, negative in macro-slip (where the
+    traction coefficient alone, on its plateau, would not tell).  ``|nu|`` smoothed over 1e-5.
+    """
+    return 1.0 - smooth_abs(slip_value, 1e-5) / traction_peak(ratio, params)[1]
+
+
+def _publish_belt(asm: Assembly, p: Any, ratio: Any, w_p: Any, w_s: Any, f_p: Any, f_s: Any,
+                  r_p: Any, r_s: Any, lam: Any, t_p: Any, tau: tuple, rate: Any,
+                  losses: tuple) -> None:
+    """Outputs common to the dynamic-slip and the quasi-static variator."""
+    tau_p, tau_s, tau_bind = tau
+    loss_p, loss_s = losses
     kappa = thrust_ratio(ratio, tau_s, p)
     input_power = (t_p + loss_p) * w_p
     output_power = (ratio * t_p - loss_s) * w_s
-    asm.output("variator_slip", nu)
     asm.output("traction_coefficient", lam)
     asm.output("secondary_traction_coefficient", lam)
     asm.output("primary_traction_coefficient", lam * f_s / _positive_force(f_p, p))
+    asm.output("traction_usage", traction_usage(lam, ratio, p))
     asm.output("primary_radius", r_p)
     asm.output("secondary_radius", r_s)
     asm.output("primary_torque", t_p)
@@ -369,7 +368,7 @@ def add_variator(asm: Assembly, p: Any, *, primary: str = "primary_speed",
     asm.output("torque_capacity", torque_capacity(binding_force(f_p, f_s, p), r_p, p))
     asm.output("primary_torque_ratio", tau_p)
     asm.output("secondary_torque_ratio", tau_s)
-    asm.output("torque_ratio", tau)
+    asm.output("torque_ratio", tau_bind)
     asm.output("thrust_ratio", kappa)
     asm.output("equilibrium_primary_force", kappa * f_s)
     asm.output("shift_rate", rate)
@@ -377,10 +376,120 @@ def add_variator(asm: Assembly, p: Any, *, primary: str = "primary_speed",
     asm.output("secondary_loss_torque", loss_s)
     asm.output("variator_input_power", input_power)
     asm.output("variator_output_power", output_power)
-    asm.output("variator_slip_loss", t_p * (w_p - ratio * w_s))
     asm.output("variator_torque_loss", loss_p * w_p + loss_s * w_s)
     m = backend(w_p)
     asm.output("variator_efficiency", output_power / m.fmax(input_power, 1.0))
+
+
+def add_variator(asm: Assembly, p: Any, *, primary: str = "primary_speed",
+                 secondary: str = "secondary_speed", initial_ratio: float = 1.0) -> None:
+    """Submodel: the control-oriented variator between shafts ``primary`` and ``secondary``.
+
+    Reads the clamping forces ``primary_force`` and ``secondary_force`` [N] (inputs of a bench,
+    or outputs of the hydraulics submodel) from the assembly; declares the state ``ratio``
+    (:func:`add_ratio_state`); puts the belt torque ``-T_p`` on the primary
+    shaft and ``i T_p`` on the secondary (seed 001 eqs. 36-40), the loss torques of
+    :func:`loss_torques` against each shaft's rotation and the pulley inertias on both.
+    Power outputs: ``variator_input_power = (T_p + T_loss,p) w_p`` (shaft power into the
+    primary), ``variator_output_power = (i T_p - T_loss,s) w_s``; their difference is
+    ``variator_slip_loss + variator_torque_loss``.  ``p`` is a
+    :class:`~cvt_casadi.parameters.VariatorParams` or a parameter view of one (symbolic
+    fields).
+    """
+    ratio = add_ratio_state(asm, p, initial_ratio)
+    w_p, w_s = asm.speed(primary), asm.speed(secondary)
+    f_p, f_s = asm["primary_force"], asm["secondary_force"]
+
+    r_p, r_s = geometry.radii_from_ratio(ratio, p.belt_length, p.center_distance)
+    nu = slip(w_p, w_s, ratio, p)
+    lam = traction_coefficient(nu, ratio, p)  # Bonsen's form: defined with F_s
+    t_p = belt_torque(lam, f_s, r_p, p)
+    taus = torque_ratios(lam, f_p, f_s, p)
+    rate = shift_rate(ratio, w_p, f_p, f_s, taus[1], p)
+    losses = loss_torques(ratio, f_p, f_s, t_p, w_p, w_s, r_p, r_s, p)
+    asm.ode("ratio", rate)
+    asm.inertia(primary, p.primary_inertia)
+    asm.inertia(secondary, p.secondary_inertia)
+    asm.torque(primary, -t_p - losses[0])
+    asm.torque(secondary, ratio * t_p - losses[1])
+    asm.output("variator_slip", nu)
+    asm.output("slip_margin", slip_margin(nu, ratio, p))
+    asm.output("variator_slip_loss", t_p * (w_p - ratio * w_s))
+    _publish_belt(asm, p, ratio, w_p, w_s, f_p, f_s, r_p, r_s, lam, t_p, taus, rate, losses)
+
+
+def quasi_static_belt_torque(input_torque: Any, ratio: Any, secondary_speed: Any,
+                             secondary_acceleration: Any, primary_force: Any,
+                             secondary_force: Any, primary_radius: Any, secondary_radius: Any,
+                             upstream_inertia: Any, params: VariatorParams) -> tuple:
+    """Belt torque, torque ratios, shift rate and losses of a variator without slip dynamics.
+
+    With the slip mode taken as infinitely fast (its eigenvalues are -9e3 ... -2.5e4 1/s), the
+    belt runs at the slip its traction curve needs, ``w_p = i w_s``, and the primary shaft's
+    torque balance (seed 001 eq. 36 with the loss torque) gives the belt torque
+
+    ``T_p = T_in - T_loss,p - J_up dw_p/dt``, ``dw_p/dt = (di/dt) w_s + i dw_s/dt``,
+
+    ``J_up`` the inertia turning with the primary (pulley, turbine and, locked, the engine).
+    ``T_p`` enters the shift rate through ``tau_s`` and the loss through ``c_T |T_p|``; both
+    are resolved by one substitution from ``T_p0 = T_in - T_loss,p(T_in)`` (the shift rate and
+    the loss at ``T_p0``, then ``T_p``): explicit, so a multiple-shooting step stays explicit.
+    The error is second order in the inertia and loss couplings (a test measures it against the
+    implicit solution).
+
+    Returns
+    -------
+    tuple
+        ``(T_p, (tau_p, tau_s, tau), di/dt, (T_loss,p, T_loss,s), lambda)``.
+    """
+    p = params
+    w_s = secondary_speed
+    w_p = ratio * w_s
+
+    def balance(torque: Any, inertia_torque: Any) -> tuple:
+        lam = torque / belt_torque(1.0, _positive_force(secondary_force, p), primary_radius, p)
+        taus = torque_ratios(lam, primary_force, secondary_force, p)
+        losses = loss_torques(ratio, primary_force, secondary_force, torque, w_p, w_s,
+                              primary_radius, secondary_radius, p)
+        t_p = input_torque - losses[0] - inertia_torque
+        return t_p, taus
+
+    t_p0, taus0 = balance(input_torque, 0.0)
+    rate0 = shift_rate(ratio, w_p, primary_force, secondary_force, taus0[1], p)
+    t_p1, _ = balance(t_p0, upstream_inertia * (rate0 * w_s + ratio * secondary_acceleration))
+    lam = t_p1 / belt_torque(1.0, _positive_force(secondary_force, p), primary_radius, p)
+    taus = torque_ratios(lam, primary_force, secondary_force, p)
+    rate = shift_rate(ratio, w_p, primary_force, secondary_force, taus[1], p)
+    losses = loss_torques(ratio, primary_force, secondary_force, t_p1, w_p, w_s,
+                          primary_radius, secondary_radius, p)
+    return t_p1, taus, rate, losses, lam
+
+
+def add_quasi_static_variator(asm: Assembly, p: Any, *, input_torque: Any,
+                              upstream_inertia: Any, secondary_acceleration: Any = 0.0,
+                              primary: str = "primary_speed",
+                              secondary: str = "secondary_speed") -> None:
+    """Submodel: the variator with quasi-static slip (a reduced model for prediction).
+
+    The state ``ratio`` (:func:`add_ratio_state`) and the primary shaft, geared to the
+    secondary by the ratio (``asm.gear(primary, to=secondary, ratio=asm["ratio"])``), are
+    declared by the caller before the hydraulics.  The belt torque follows from the primary
+    torque balance (:func:`quasi_static_belt_torque`) with ``input_torque`` [N m] the torque
+    the launch device delivers to the primary shaft, ``upstream_inertia`` [kg m^2] and the
+    secondary acceleration [rad/s^2]; the shift law, capacities, torque ratios and losses are
+    the dynamic variator's formulas, published under the same names (no slip outputs).
+    """
+    ratio = asm["ratio"]
+    w_p, w_s = asm.speed(primary), asm.speed(secondary)
+    f_p, f_s = asm["primary_force"], asm["secondary_force"]
+    r_p, r_s = geometry.radii_from_ratio(ratio, p.belt_length, p.center_distance)
+    t_p, taus, rate, losses, lam = quasi_static_belt_torque(
+        input_torque, ratio, w_s, secondary_acceleration, f_p, f_s, r_p, r_s,
+        upstream_inertia, p)
+    asm.ode("ratio", rate)
+    # the secondary's share reaches the wheel (the primary's balance is inside T_p)
+    asm.torque(secondary, ratio * t_p - losses[1])
+    _publish_belt(asm, p, ratio, w_p, w_s, f_p, f_s, r_p, r_s, lam, t_p, taus, rate, losses)
 
 
 def variator_model(params: VariatorParams, *, symbolic: tuple[str, ...] = (),
