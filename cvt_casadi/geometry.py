@@ -39,13 +39,26 @@ from cvt_casadi._math import backend, is_symbolic
 Value = float | np.ndarray | cs.SX | cs.MX | cs.DM
 """A quantity that may be a float, a NumPy array or a CasADi expression."""
 
-DEFAULT_NEWTON_STEPS = 8
-"""Newton steps used for symbolic input.
+RATIO_NEWTON_STEPS = 2
+"""Newton steps of :func:`radii_from_ratio` for symbolic input (radii from the ratio).
 
-From the initial guesses used below, the residual reaches round-off (~4e-16 L) after
-3 steps along a ratio line (ratios 0.05..20, any admissible belt length up to touching
-pitch circles) and after 5 steps for one radius given the other (whole admissible
-domain); 8 steps leave a margin.
+Measured from the closed-form first guess (:func:`_small_angle_guess`) against the
+converged numeric solution, on the domain ratio 0.1 .. 10 (the car's 0.44 .. 2.44 and
+beyond) with belt lengths 0.97 .. 1.03 times those of ``presets.passenger_car()``
+(a = 0.15 m) and ``presets.bhate2009()`` (a = 0.5 m): max radius error after 1 step
+1.0e-9 m (relative 1.1e-8, car at the ends of the ratio span), after 2 steps at
+round-off (< 1e-16 m).  The whole mathematical domain (ratio 0.05 .. 20, belt length
+from ``2 a`` up to touching pitch circles) needs 3 steps (relative error 1.9e-11 after
+2): pass ``newton_steps`` there.  Tests: ``tests/test_geometry_newton.py``.
+"""
+
+RADIUS_NEWTON_STEPS = 2
+"""Newton steps of :func:`secondary_radius` / :func:`primary_radius` for symbolic input.
+
+On the domain of :data:`RATIO_NEWTON_STEPS` (the radius given is one of the radii for
+ratio 0.1 .. 10): max radius error after 1 step 1.5e-8 m (relative 1.7e-6), after 2
+steps 9.2e-16 m (relative 1.0e-13).  The whole mathematical domain needs 4 steps
+(relative error 5.6e-11 after 3).
 """
 
 _RELATIVE_TOLERANCE = 1e-14  # numeric convergence: |residual| < tol * L
@@ -309,16 +322,18 @@ def sheave_stroke(r: Value, r_min: Value, sheave_half_angle: Value) -> Value:
 
 # --------------------------------------------------------------------------- inverse problems
 def _newton(residual_and_slope: Callable[[Value], tuple[Value, Value]], x0: Value,
-            length: Value, newton_steps: int | None, symbolic: bool) -> Value:
+            length: Value, newton_steps: int | None, symbolic: bool,
+            default_steps: int) -> Value:
     """Newton iteration ``x <- x - g(x) / g'(x)`` for a residual in metres of belt.
 
     All residuals used here are increasing and convex and every initial guess lies at or
     to the right of the root, so the iterates decrease monotonically to the root and
     never leave the domain.  Symbolic input (or an explicit ``newton_steps``): exactly
-    that many steps.  Numeric input: iterate until ``|g| < 1e-14 L`` everywhere.
+    that many steps (``default_steps`` if ``newton_steps`` is None).  Numeric input:
+    iterate until ``|g| < 1e-14 L`` everywhere.
     """
     if newton_steps is not None or symbolic:
-        steps = DEFAULT_NEWTON_STEPS if newton_steps is None else newton_steps
+        steps = default_steps if newton_steps is None else newton_steps
         if not isinstance(steps, (int, np.integer)) or isinstance(steps, bool) or steps < 1:
             raise ValueError(f"newton_steps = {steps!r} is out of range: "
                              "must be an integer >= 1")
@@ -347,6 +362,26 @@ def _positive_quadratic_root(curvature: Value, slope: Value, offset: Value) -> V
     return 2.0 * offset / (slope + m.sqrt(slope * slope + 4.0 * curvature * offset))
 
 
+def _small_angle_guess(slope: Value, spread: Value, offset: Value, a: Value) -> Value:
+    """Closed-form first guess ``x >= x*`` for ``pi``-type belt-length equations.
+
+    Both inverse problems reduce to ``slope x + 2 a f(d / a) - 2 a = offset`` with
+    ``d = spread x`` and ``f(s) = s asin(s) + sqrt(1 - s^2)``.  ``f' = asin``,
+    ``f'' = 1 / sqrt(1 - s^2)``: every Taylor coefficient of ``f`` is positive, so each
+    truncation ``f ~ 1 + s^2/2 + s^4/24`` is a lower bound and its root lies at or right
+    of the true root ``x*``.  The quadratic truncation is solved in closed form; one
+    Newton step on the (convex, increasing) quartic truncation from that root stays
+    right of the quartic root, so the guess ``x`` satisfies ``x >= x*`` and its error is
+    of order ``s^6`` instead of ``s^4`` (max radius error 3.4e-7 m instead of 1.5e-5 m
+    over the car's ratio range 0.44 .. 2.44).
+    """
+    c2 = spread * spread / a  # 2 a * (s^2 / 2) = d^2 / a
+    c4 = c2 * c2 / (12.0 * a)  # 2 a * (s^4 / 24) = d^4 / (12 a^3)
+    x = _positive_quadratic_root(c2, slope, offset)
+    x2 = x * x
+    return x - c4 * x2 * x2 / (slope + 2.0 * c2 * x + 4.0 * c4 * x2 * x)
+
+
 def _other_radius(r_known: Value, length: Value, center_distance: Value,
                   newton_steps: int | None) -> Value:
     """Radius of one pulley given the other's radius and the belt length (unchecked).
@@ -354,14 +389,15 @@ def _other_radius(r_known: Value, length: Value, center_distance: Value,
     ``L`` is symmetric in ``R_p`` and ``R_s`` (``d phi`` is even in ``d``), so the same
     solver serves both pulleys.  With ``u = x - r_known`` the residual is
     ``g(x) = L(r_known, x) - L`` with slope ``pi + 2 asin(u / a)`` (the wrap angle on the
-    unknown pulley, seed 000) and ``g'' = 2 / (a cos phi) > 0``.  The initial guess solves
-    the small-angle expansion ``L ~ pi (2 r_known + u) + 2 a + u^2 / a``; since
-    ``2 d phi + 2 sqrt(a^2 - d^2) >= 2 a + d^2 / a`` the guess is at or right of the root.
+    unknown pulley, seed 000) and ``g'' = 2 / (a cos phi) > 0``.  The initial guess
+    (:func:`_small_angle_guess` with ``d = u``) solves the small-angle expansion
+    ``L ~ pi (2 r_known + u) + 2 a + u^2 / a + u^4 / (12 a^3)``, a lower bound of ``L``,
+    so the guess is at or right of the root.
     It is capped at the touching radius ``a - r_known`` (where ``g > 0`` for valid ``L``).
     """
     m = backend(r_known, length, center_distance)
     a = center_distance
-    u0 = _positive_quadratic_root(1.0 / a, m.pi, length - 2.0 * a - 2.0 * m.pi * r_known)
+    u0 = _small_angle_guess(m.pi, 1.0, length - 2.0 * a - 2.0 * m.pi * r_known, a)
     x0 = m.fmin(r_known + u0, a - r_known)
 
     def residual_and_slope(x: Value) -> tuple[Value, Value]:
@@ -369,7 +405,7 @@ def _other_radius(r_known: Value, length: Value, center_distance: Value,
         return residual, m.pi + 2.0 * m.asin((x - r_known) / a)
 
     return _newton(residual_and_slope, x0, length, newton_steps,
-                   is_symbolic(r_known, length, center_distance))
+                   is_symbolic(r_known, length, center_distance), RADIUS_NEWTON_STEPS)
 
 
 def _solve_other_radius(known_name: str, r_known: Value, length: Value,
@@ -410,7 +446,7 @@ def secondary_radius(r_p: Value, belt_length: Value, center_distance: Value,
         Distance between the pulley axes [m], ``> 0``.
     newton_steps : int, optional
         Fixed number of Newton steps.  Default: iterate to ``|residual| < 1e-14 L`` for
-        numeric input, :data:`DEFAULT_NEWTON_STEPS` for symbolic input.
+        numeric input, :data:`RADIUS_NEWTON_STEPS` for symbolic input.
 
     Returns
     -------
@@ -459,9 +495,10 @@ def radii_from_ratio(ratio: Value, belt_length: Value, center_distance: Value,
 
     Solves ``L(R_p, i R_p) = L`` for ``R_p`` (seed 001, eqs. 48-50), then ``R_s = i R_p``.
     Along the ratio line the residual has slope ``alpha_p + i alpha_s`` and curvature
-    ``2 (i - 1)^2 / (a cos phi) >= 0``.  The initial guess solves the small-angle
-    expansion ``L ~ pi (1 + i) R_p + 2 a + (i - 1)^2 R_p^2 / a`` (a lower bound of ``L``,
-    so the guess is at or right of the root), capped at the touching radius
+    ``2 (i - 1)^2 / (a cos phi) >= 0``.  The initial guess (:func:`_small_angle_guess`
+    with ``d = (i - 1) R_p``) solves the small-angle expansion
+    ``L ~ pi (1 + i) R_p + 2 a + d^2 / a + d^4 / (12 a^3)`` (a lower bound of ``L``, so
+    the guess is at or right of the root), capped at the touching radius
     ``a / (1 + i)``; Newton then decreases monotonically to the root.
 
     Parameters
@@ -475,8 +512,8 @@ def radii_from_ratio(ratio: Value, belt_length: Value, center_distance: Value,
         Distance between the pulley axes [m], ``> 0``.
     newton_steps : int, optional
         Fixed number of Newton steps.  Default: iterate to ``|residual| < 1e-14 L`` for
-        numeric input (vectorised over arrays), :data:`DEFAULT_NEWTON_STEPS` for symbolic
-        input (machine precision over the whole admissible range, differentiable).
+        numeric input (vectorised over arrays), :data:`RATIO_NEWTON_STEPS` for symbolic
+        input (differentiable; round-off accuracy on the domain documented there).
 
     Returns
     -------
@@ -501,8 +538,7 @@ def radii_from_ratio(ratio: Value, belt_length: Value, center_distance: Value,
             _belt_length_unchecked(r_touch, ratio * r_touch, a),
             f"for ratio = {np.max(ratio):.10g} and this center_distance "
             "(between zero radii and touching pitch circles)")
-    r0 = _positive_quadratic_root((ratio - 1.0) ** 2 / a, m.pi * (1.0 + ratio),
-                                  belt_length - 2.0 * a)
+    r0 = _small_angle_guess(m.pi * (1.0 + ratio), ratio - 1.0, belt_length - 2.0 * a, a)
     r0 = m.fmin(r0, r_touch)
 
     def residual_and_slope(r_p: Value) -> tuple[Value, Value]:
@@ -511,7 +547,7 @@ def radii_from_ratio(ratio: Value, belt_length: Value, center_distance: Value,
         return _belt_length_unchecked(r_p, r_s, a) - belt_length, alpha_p + ratio * alpha_s
 
     r_p = _newton(residual_and_slope, r0, belt_length, newton_steps,
-                  is_symbolic(ratio, belt_length, center_distance))
+                  is_symbolic(ratio, belt_length, center_distance), RATIO_NEWTON_STEPS)
     return r_p, ratio * r_p
 
 
@@ -593,7 +629,7 @@ def ratio_range(belt_length: Value, center_distance: Value, r_p_min: Value, r_s_
         i_min, i_max = np.vectorize(_ratio_range_numeric, otypes=[float, float])(*args)
         return i_min, i_max
     m = backend(*args)
-    steps = DEFAULT_NEWTON_STEPS
+    steps = RADIUS_NEWTON_STEPS
     i_max = _other_radius(r_p_min, belt_length, center_distance, steps) / r_p_min
     i_min = r_s_min / _other_radius(r_s_min, belt_length, center_distance, steps)
     if is_symbolic(r_s_max) or math.isfinite(r_s_max):

@@ -127,12 +127,15 @@ def test_radii_at_unit_ratio_are_closed_form() -> None:
 
 
 def test_fixed_newton_steps_converge_at_extremes() -> None:
+    # The whole mathematical domain needs one step more than the default (see
+    # g.RATIO_NEWTON_STEPS); tests/test_geometry_newton.py checks the default's domain.
     a = 1.0
     for ratio in (0.05, 1.0, 20.0):
         r_touch = a / (1 + ratio)
         length_touch = g.belt_length(r_touch * (1 - 1e-9), ratio * r_touch * (1 - 1e-9), a)
         for length in (2 * a + 1e-6, 0.5 * (2 * a + length_touch), length_touch):
-            r_p, r_s = g.radii_from_ratio(ratio, length, a, newton_steps=g.DEFAULT_NEWTON_STEPS)
+            r_p, r_s = g.radii_from_ratio(ratio, length, a,
+                                          newton_steps=g.RATIO_NEWTON_STEPS + 1)
             assert g.belt_length(r_p, r_s, a) == pytest.approx(length, rel=1e-14)
 
 
