@@ -11,51 +11,117 @@ from .parameters import VariatorParams
 from .results import SimResult
 from .simulate import TimeSeries, simulate
 
+SCENARIO_PARAMETERS = ("power", "brake_coefficient")
+"""Scenario parameters that ``symbolic=`` accepts besides the ``VariatorParams`` fields:
+``power`` [W] of the constant-power source, ``brake_coefficient`` [N m s/rad] of the
+viscous brake (both allowed in [0, inf) as model parameters)."""
 
-def on_brake(variator: Model, brake_coefficient: float, hold_ratio: bool) -> Model:
+
+def _split_symbolic(symbolic: tuple[str, ...] | list[str],
+                    scenario: tuple[str, ...]) -> tuple[set[str], tuple[str, ...]]:
+    """Split ``symbolic`` into the scenario's own names and ``VariatorParams`` fields.
+
+    Raises ``ValueError`` naming the first unknown name (neither a scenario parameter of
+    this scenario nor a numeric field of :class:`VariatorParams`) and listing the valid ones.
+    """
+    if isinstance(symbolic, str):
+        raise ValueError(f"symbolic = {symbolic!r} is out of range: must be a tuple of names, "
+                         f"e.g. ({symbolic!r},)")
+    fields = sorted(k for k, v in VariatorParams.field_info().items() if "low" in v)
+    own, variator = set(), []
+    for name in symbolic:
+        if name in scenario:
+            own.add(name)
+        elif name in fields:
+            variator.append(name)
+        else:
+            raise ValueError(f"symbolic name {name!r} is out of range: must be one of the "
+                             f"scenario parameters {list(scenario)} or a VariatorParams field "
+                             f"{fields}")
+    return own, tuple(variator)
+
+
+def on_brake(variator: Model, brake_coefficient: float, hold_ratio: bool, *,
+             symbolic: bool = False) -> Model:
     """A built variator Model driving a viscous brake ``T = c w_s``.
 
     With ``hold_ratio`` the primary force input is replaced by the equilibrium force
     ``kappa(i, tau) F_s`` (output ``equilibrium_primary_force``), so the ratio stays put.
+    With ``symbolic`` the brake coefficient is the model parameter ``brake_coefficient``.
     """
     connections = {"load_torque": "load_torque_out", "load_speed": "secondary_speed"}
     if hold_ratio:
         connections["primary_force"] = "equilibrium_primary_force"
     return compose(f"{variator.name}_on_brake",
-                   [variator, viscous_load_model(brake_coefficient)], connections)
+                   [variator, viscous_load_model(brake_coefficient, symbolic=symbolic)],
+                   connections)
 
 
 def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
                       hold_ratio: bool, initial_ratio: float = 1.0,
-                      initial_speed: float = 250.0) -> Model:
-    """Build the variator from ``params`` and put it on a viscous brake (see :func:`on_brake`)."""
-    model = variator_model(params, initial_ratio=initial_ratio, initial_speed=initial_speed)
-    return on_brake(model, brake_coefficient, hold_ratio)
+                      initial_speed: float = 250.0,
+                      symbolic: tuple[str, ...] = ()) -> Model:
+    """Build the variator from ``params`` and put it on a viscous brake (see :func:`on_brake`).
+
+    ``symbolic`` names model parameters: ``"brake_coefficient"`` and/or fields of
+    ``VariatorParams`` (forwarded to :func:`variator_model`).
+    """
+    own, fields = _split_symbolic(symbolic, ("brake_coefficient",))
+    model = variator_model(params, initial_ratio=initial_ratio, initial_speed=initial_speed,
+                           symbolic=fields)
+    return on_brake(model, brake_coefficient, hold_ratio,
+                    symbolic="brake_coefficient" in own)
 
 
 def variator_on_power_source(params: VariatorParams, *, power: float = 10e3,
                              brake_coefficient: float = 0.2, initial_ratio: float = 1.0,
-                             name: str = "variator_on_power_source") -> Model:
+                             name: str = "variator_on_power_source",
+                             symbolic: tuple[str, ...] = ()) -> Model:
     """The variator between a constant-power source and a viscous brake.
 
     The source delivers ``T_in = P / |w_p|`` (an engine held on a power level by its own
     governor), the brake ``T_out = c w_s``; the secondary then runs at ``sqrt(i P_out / c)``
     whatever the ratio, so ratio steps move the primary speed as in a car at constant power.
     Inputs left: ``primary_force``, ``secondary_force``.
+
+    Parameters
+    ----------
+    params : VariatorParams
+        Numeric variator parameters.
+    power : float
+        Source power ``P`` [W], > 0 (the value of the parameter ``power`` if symbolic).
+    brake_coefficient : float
+        Brake coefficient ``c`` [N m s/rad], > 0.
+    initial_ratio : float
+        Start ratio [-]; the shafts start at the no-slip speeds of the numeric ``P`` and ``c``.
+    name : str
+        Model name.
+    symbolic : tuple of str
+        Names that become model parameters (varied without rebuilding): ``"power"``,
+        ``"brake_coefficient"`` (see :data:`SCENARIO_PARAMETERS`) and fields of
+        ``VariatorParams`` such as ``"friction_coefficient"`` (forwarded to
+        :func:`variator_model`).
     """
     from . import signals
     from ._math import smooth_abs
 
-    if not power > 0:
-        raise ValueError(f"power = {power!r} W is out of range: must be > 0")
+    own, fields = _split_symbolic(symbolic, SCENARIO_PARAMETERS)
+    for label, value, unit in (("power", power, "W"),
+                               ("brake_coefficient", brake_coefficient, "N m s/rad")):
+        if not value > 0:
+            raise ValueError(f"{label} = {value!r} {unit} is out of range: must be > 0")
     src = signals.model_builder("power_source")
+    p_source = (src.parameter("power", power, "W", bounds=(0.0, np.inf),
+                              description="constant source power P")
+                if "power" in own else power)
     speed = src.input("source_speed", "rad/s", nominal=300.0)
-    src.output("source_torque", power / smooth_abs(speed, 10.0), "N m", nominal=100.0,
+    src.output("source_torque", p_source / smooth_abs(speed, 10.0), "N m", nominal=100.0,
                description="P / |w_p| (|w_p| smoothed over 10 rad/s)")
     w_s = (power / brake_coefficient) ** 0.5
     variator = variator_model(params, initial_ratio=initial_ratio,
-                              initial_speed=initial_ratio * w_s)
-    return compose(name, [variator, viscous_load_model(brake_coefficient), src.build()],
+                              initial_speed=initial_ratio * w_s, symbolic=fields)
+    brake = viscous_load_model(brake_coefficient, symbolic="brake_coefficient" in own)
+    return compose(name, [variator, brake, src.build()],
                    {"load_torque": "load_torque_out", "load_speed": "secondary_speed",
                     "input_torque": "source_torque", "source_speed": "primary_speed"})
 
@@ -63,15 +129,18 @@ def variator_on_power_source(params: VariatorParams, *, power: float = 10e3,
 def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
                         force_before: float = 1.5e4, force_after: float = 7.0e3,
                         step_time: float = 1.0, duration: float = 3.0,
-                        ratio: float = 1.0, rtol: float = 1e-8) -> SimResult:
+                        ratio: float = 1.0, rtol: float = 1e-8,
+                        symbolic: tuple[str, ...] = ()) -> SimResult:
     """Secondary clamping-force step at constant input torque, ratio held.
 
     The brake is sized so the secondary runs at about 250 rad/s / ratio; the run starts from
-    the no-slip speeds and settles before the step.
+    the no-slip speeds and settles before the step.  ``symbolic`` is forwarded to
+    :func:`variator_on_brake` (the parameters keep their numeric values in this run).
     """
     speed = 250.0
     model = variator_on_brake(params, brake_coefficient=input_torque * ratio**2 / speed,
-                              hold_ratio=True, initial_ratio=ratio, initial_speed=speed)
+                              hold_ratio=True, initial_ratio=ratio, initial_speed=speed,
+                              symbolic=symbolic)
     t = np.linspace(0.0, duration, round(duration * 200) + 1)
     force = TimeSeries([0.0, step_time], [force_before, force_after], "previous")
     return simulate(model, t, inputs={"input_torque": input_torque, "secondary_force": force},

@@ -7,11 +7,14 @@ road load lives with the vehicle component.
 
 from __future__ import annotations
 
+import math
+
 from .. import signals
 from ..model import Model
 
 
-def viscous_load_model(coefficient: float, name: str = "viscous_load") -> Model:
+def viscous_load_model(coefficient: float, name: str = "viscous_load", *,
+                       symbolic: bool = False) -> Model:
     """Viscous brake ``load_torque_out = c * load_speed``.
 
     Parameters
@@ -20,6 +23,9 @@ def viscous_load_model(coefficient: float, name: str = "viscous_load") -> Model:
         Damping coefficient ``c`` [N m s/rad], > 0.
     name : str
         Model name.
+    symbolic : bool
+        Make ``c`` the model parameter ``brake_coefficient`` (value ``coefficient``,
+        allowed range [0, inf)), so it can vary without rebuilding.
 
     Returns
     -------
@@ -30,6 +36,9 @@ def viscous_load_model(coefficient: float, name: str = "viscous_load") -> Model:
     if not coefficient > 0:
         raise ValueError(f"coefficient = {coefficient!r} N m s/rad is out of range: must be > 0")
     b = signals.model_builder(name)
+    if symbolic:
+        coefficient = b.parameter("brake_coefficient", coefficient, "N m s/rad",
+                                  bounds=(0.0, math.inf), description="viscous brake c")
     speed = b.input("load_speed", "rad/s", nominal=300.0, description="brake shaft speed")
     b.output("load_torque_out", coefficient * speed, "N m", nominal=100.0,
              description="brake torque c w")
