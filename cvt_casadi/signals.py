@@ -135,6 +135,8 @@ _TABLE: tuple[tuple, ...] = (
     ("pump_hydraulic_power", "W", 1e3, "p_line x delivered flow"),
     # -- variator (control-oriented; DESIGN.md section 4, seeds 001, 003, 004) ----------------
     ("ratio", "-", 1.0, "geometric ratio i = R_s / R_p", (0.0, INF)),
+    # clamping forces are compressive (F >= 0, the physical bound); their actuator range is
+    # HydraulicsParams.primary/secondary_force_limits (controllers.sampled.actuator_limits)
     ("primary_force", "N", 1e4, "primary clamping (axial) force F_p", _NONNEG),
     ("secondary_force", "N", 1e4, "secondary clamping (axial) force F_s", _NONNEG),
     ("input_torque", "N m", 100.0, "torque driving the primary shaft (variator bench)"),

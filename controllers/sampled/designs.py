@@ -7,8 +7,8 @@
 * :func:`gain_scheduled_lqr`: LQR gains and operating points interpolated over the ratio.
 
 Actuator limits come from the hydraulics parameters (:func:`actuator_limits`, one place):
-clamping forces from the cylinder areas and the maximum pressure, pressure commands from the
-maximum pressure.
+clamping forces from the cylinder areas, the maximum pressure and the spring, pressure commands
+from the valve range.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from cvt_casadi.components.hydraulics import pressure_command_limits
 from cvt_casadi.linearize import OperatingPoint, linearize, operating_point
 from cvt_casadi.model import Model
 from cvt_casadi.parameters import VariatorParams
@@ -45,14 +46,18 @@ def actuator_limits(actuated: Sequence[str], hydraulics: HydraulicsParams | None
     """Lower and upper limits of each actuated input from the hydraulics parameters.
 
     ``primary_force``/``secondary_force`` [N]: the static cylinder force range
-    (:attr:`~cvt_casadi.parameters.hydraulics.HydraulicsParams.primary_force_limits`);
-    ``*_pressure_command`` [Pa]: ``[0, max_pressure]``.
+    (:attr:`~cvt_casadi.parameters.hydraulics.HydraulicsParams.primary_force_limits`,
+    ``secondary_force_limits``); ``*_pressure_command`` [Pa]: the valve range
+    (:func:`cvt_casadi.components.hydraulics.pressure_command_limits`).  These are the
+    only actuator limits of the library (the vocabulary bounds of the force signals are
+    the physical ``F >= 0``), so controllers and optimisers read their lbu/ubu here.
     """
     h = hydraulics or DEFAULT_HYDRAULICS
+    command = pressure_command_limits(h)
     table = {"primary_force": h.primary_force_limits,
              "secondary_force": h.secondary_force_limits,
-             "primary_pressure_command": (0.0, h.max_pressure),
-             "secondary_pressure_command": (0.0, h.max_pressure)}
+             "primary_pressure_command": command,
+             "secondary_pressure_command": command}
     unknown = [n for n in actuated if n not in table]
     if unknown:
         raise ValueError(f"actuator_limits: no limits known for {unknown}; known: {list(table)}")

@@ -36,9 +36,34 @@ from ..model import Model, numeric_parameters
 from ..parameters.hydraulics import HydraulicsParams
 
 
+def pressure_command_limits(params: HydraulicsParams) -> tuple[Any, Any]:
+    """Range ``(low, high)`` [Pa] of each valve's pressure command: ``(0, max_pressure)``.
+
+    Both valves (ratio control, primary; clamping-force control, secondary) saturate their
+    command to the same interval (:func:`saturated_command`), so this is the admissible
+    range of ``primary_pressure_command`` and ``secondary_pressure_command`` for
+    controllers and optimisers (lbu/ubu).  ``HydraulicsParams`` models each valve as a
+    first-order lag (``*_valve_time_constant``) without a slew-rate limit, so there is no
+    pressure-rate limit to report: the pressure rate follows from :func:`pressure_rate`.
+
+    Parameters
+    ----------
+    params : HydraulicsParams
+        Hydraulics parameters (a parameter view with a symbolic ``max_pressure`` gives a
+        symbolic upper limit).
+
+    Returns
+    -------
+    low, high : float or casadi expression
+        ``0.0`` and ``max_pressure`` [Pa].
+    """
+    return 0.0, params.max_pressure
+
+
 def saturated_command(command: Any, p: HydraulicsParams) -> Any:
-    """Pressure command smoothly saturated to ``[0, max_pressure]`` [Pa]."""
-    return smooth_clamp(command, 0.0, p.max_pressure, p.pressure_width)
+    """Pressure command smoothly saturated to :func:`pressure_command_limits` [Pa]."""
+    low, high = pressure_command_limits(p)
+    return smooth_clamp(command, low, high, p.pressure_width)
 
 
 def pressure_rate(pressure: Any, command: Any, time_constant: Any, p: HydraulicsParams) -> Any:
