@@ -4,7 +4,8 @@
   delay; the plant advances by its CVODES step Function), :func:`pressure_actuated`;
 * :mod:`.designs`: PI, fuzzy, LQR and gain-scheduled LQR controllers, actuator limits from the
   hydraulics parameters;
-* :mod:`.metrics`: :func:`step_metrics`.
+* :mod:`.metrics`: :func:`step_metrics` (per step, with a ``preview`` window) and
+  :func:`run_metrics` (whole run).
 """
 
 from .designs import (
@@ -18,7 +19,7 @@ from .designs import (
     pi_controller,
 )
 from .harness import DiscreteController, check_dt, pressure_actuated, run
-from .metrics import step_metrics
+from .metrics import run_metrics, step_metrics
 
 __all__ = [
     "DEFAULT_HYDRAULICS",
@@ -33,5 +34,6 @@ __all__ = [
     "pi_controller",
     "pressure_actuated",
     "run",
+    "run_metrics",
     "step_metrics",
 ]
