@@ -10,6 +10,7 @@ converter curves), never a re-typed copy of the physics.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
@@ -266,14 +267,38 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     return b.build()
 
 
-def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | None = None
-                         ) -> Model:
-    """Plant and baseline controller composed into one Model (inputs: references, grade)."""
+#: plant inputs the baseline leaves to an external sampled controller (``external_pressure``)
+PRESSURE_COMMANDS = ("primary_pressure_command", "secondary_pressure_command")
+
+
+def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | None = None,
+                         *, external_pressure: bool = False) -> Model:
+    """Plant and baseline controller composed into one Model (inputs: references, grade).
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant.
+    settings : BaselineSettings, optional
+        Baseline controller settings.
+    external_pressure : bool
+        False: the baseline drives the valves (``primary_pressure_command`` and
+        ``secondary_pressure_command`` follow its ``*_pressure_request`` outputs).  True: the
+        two commands stay free inputs for an external sampled controller
+        (:func:`run_cycle_sampled`); driver, strategy, lock-up, throttle and brake stay
+        inside, and the baseline's ``primary_pressure_request``,
+        ``secondary_pressure_request``, ``target_ratio``, ``target_engine_speed`` and
+        ``clamping_torque_estimate`` stay outputs it can measure (and fall back to).
+    """
+    if not isinstance(external_pressure, bool):
+        raise ValueError(f"external_pressure = {external_pressure!r} is not allowed: must be "
+                         "True or False")
     controller = baseline_controller(powertrain, settings)
     connections = {f"measured_{n}": n for n in MEASURED}
-    connections.update(throttle="throttle_request", brake="brake_request",
-                       primary_pressure_command="primary_pressure_request",
-                       secondary_pressure_command="secondary_pressure_request")
+    connections.update(throttle="throttle_request", brake="brake_request")
+    if not external_pressure:
+        connections.update(primary_pressure_command="primary_pressure_request",
+                           secondary_pressure_command="secondary_pressure_request")
     if powertrain.launch == "torque_converter":
         connections["lockup_command"] = "lockup_request"
     else:
@@ -282,12 +307,14 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
                    connections)
 
 
-def closed_loop_with_kpis(powertrain: Powertrain, settings: BaselineSettings | None = None
-                          ) -> Model:
+def closed_loop_with_kpis(powertrain: Powertrain, settings: BaselineSettings | None = None,
+                          *, external_pressure: bool = False) -> Model:
     """:func:`baseline_closed_loop` with the integrals the KPIs and energy balance use."""
     from .kpi import with_kpi_integrals
 
-    return with_kpi_integrals(baseline_closed_loop(powertrain, settings), powertrain.launch)
+    return with_kpi_integrals(
+        baseline_closed_loop(powertrain, settings, external_pressure=external_pressure),
+        powertrain.launch)
 
 
 def reference_inputs(cycle: cycle_data.DriveCycle) -> dict[str, TimeSeries]:
@@ -341,5 +368,92 @@ def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
     t = np.linspace(cycle.time[0], cycle.time[0] + n * output_step, n + 1)
     inputs: dict[str, Any] = dict(reference_inputs(cycle), grade=grade)
     res = simulate(model, t, inputs=inputs, rtol=rtol, atol=atol, progress=progress)
+    res.cycle = cycle
+    return res
+
+
+def run_cycle_sampled(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str,
+                      controller: Any, *, settings: BaselineSettings | None = None,
+                      output_step: float | None = None, rtol: float = 1e-5, atol: float = 1e-5,
+                      noise_std: Any = None, delay_steps: int = 0, progress: Any = None,
+                      model: Model | None = None) -> SimResult:
+    """The drive cycle with the valves driven by an external sampled controller.
+
+    The plant is :func:`closed_loop_with_kpis` with ``external_pressure=True`` (driver,
+    strategy, lock-up, throttle and brake continuous inside); ``controller`` (a
+    :class:`~controllers.sampled.stepwise.SampledController` actuating
+    ``primary_pressure_command`` and ``secondary_pressure_command``) runs at its ``dt`` by
+    :func:`~controllers.sampled.stepwise.run_stepwise`.  The cycle's reference speed and
+    acceleration are exogenous inputs (sampled at the sample times, held over each sample);
+    the controller's preview is the reference speed (name ``"reference_speed"``) at
+    ``t + j dt``.  Before its first (delayed) command arrives the valves get the baseline's
+    requests at the initial state.
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (standing, engine at idle).  Parameter mismatch: pass a Powertrain built
+        with other parameters than the controller's design.
+    cycle : DriveCycle or str
+        A cycle or the name of a packaged one (re-based to start at t = 0 for the run; the
+        result's times are the cycle's).
+    controller : SampledController
+        The valve controller.
+    settings : BaselineSettings, optional
+        Settings of the baseline (driver, strategy, ...).
+    output_step : float, optional
+        Keep every ``output_step / dt``-th sample (a whole multiple of ``dt``); None: all.
+    rtol, atol : float
+        Plant integrator tolerances.
+    noise_std, delay_steps, progress
+        As :func:`~controllers.sampled.stepwise.run_stepwise`.
+    model : Model, optional
+        A prebuilt plant (``closed_loop_with_kpis(..., external_pressure=True)``).
+
+    Returns
+    -------
+    SimResult
+        As :func:`~controllers.sampled.stepwise.run_stepwise` (``res.meta`` with the
+        controller timing), with the KPI integrals, so :func:`controllers.kpi.cycle_kpis`
+        works on it; ``res.cycle`` is the cycle.
+    """
+    import warnings
+
+    from .feasibility import CycleFeasibilityWarning, check_cycle
+    from .sampled.stepwise import run_stepwise
+
+    if isinstance(cycle, str):
+        cycle = cycle_data.load(cycle)
+    dt = float(controller.dt)
+    keep = 1
+    if output_step is not None:
+        ratio = output_step / dt if output_step > 0 else math.nan
+        if not (math.isfinite(ratio) and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
+            raise ValueError(f"output_step = {output_step!r} s is out of range: must be a "
+                             f"whole multiple of the controller's dt = {dt:g} s")
+        keep = round(ratio)
+    missing = [n for n in PRESSURE_COMMANDS if n not in controller.actuated]
+    if missing:
+        raise ValueError(f"run_cycle_sampled: controller '{controller.name}' must actuate "
+                         f"{list(PRESSURE_COMMANDS)}; it does not actuate {missing}")
+    for message in check_cycle(powertrain.params, cycle, powertrain.launch):
+        warnings.warn(message, CycleFeasibilityWarning, stacklevel=2)
+    t0 = float(cycle.time[0])
+    run_trace = cycle if t0 == 0.0 else cycle.slice(t0, float(cycle.time[-1]))
+    model = model or closed_loop_with_kpis(powertrain, settings, external_pressure=True)
+    exogenous = reference_inputs(run_trace)
+    # the valves before the first command: the baseline's requests at the initial state
+    at_start = model.evaluate(u={n: float(s(0.0)) for n, s in exogenous.items()})
+    start = {cmd: at_start[cmd.replace("_command", "_request")] for cmd in PRESSURE_COMMANDS}
+    res = run_stepwise(model, controller, {"reference_speed": exogenous["reference_speed"]},
+                       run_trace.duration, inputs=start, noise_std=noise_std,
+                       delay_steps=delay_steps, rtol=rtol, atol=atol, exogenous=exogenous,
+                       progress=progress)
+    meta = res.meta
+    if keep > 1 or t0 != 0.0:
+        idx = np.arange(0, len(res.t), keep)
+        res = SimResult(res.t[idx] + t0, {n: res[n][idx] for n in res.names}, res.units,
+                        res.kinds, res.model_name, res.stats)
+        res.meta = meta
     res.cycle = cycle
     return res
