@@ -2,6 +2,8 @@
 
 * ``cvt-casadi cycle wltc_class3b``: the baseline closed loop of the passenger car over a drive
   cycle (one integrator run); prints the KPI table and writes figures and CSV.
+  ``--controller pi|fuzzy|lqr`` picks the ratio law (:mod:`controllers.registry`, one entry
+  per controller).
 * ``cvt-casadi step``: a secondary clamping-force step on the control-oriented variator.
 
 Contract: bad input ends with exit code 2 and one line on stderr (``cvt-casadi: error: ...``)
@@ -110,6 +112,14 @@ def _parser() -> argparse.ArgumentParser:
                                     "comma-separated file with time_s,speed_kmh columns")
     cycle.add_argument("--launch", choices=("torque_converter", "dry_clutch"),
                        default="torque_converter", help="launch device")
+    from controllers.registry import CYCLE_CONTROLLERS  # light: no models are built
+
+    names = list(CYCLE_CONTROLLERS)
+    cycle.add_argument("--controller", choices=names, default=names[0],
+                       help="ratio controller: " + "; ".join(
+                           f"{n}: {c.description}" for n, c in CYCLE_CONTROLLERS.items())
+                       + f" (default {names[0]}; files of another than the default are "
+                         "named <cycle>_<launch>_<controller>*)")
     lo, hi = OUTPUT_STEP_RANGE
     cycle.add_argument("--output-step", type=_real(lo, hi, "s", low_inclusive=True),
                        default=1.0, help=f"output grid step [s], {lo:g} to {hi:g}, at most "
@@ -317,8 +327,8 @@ def _resolve_cycle(name: str) -> tuple[Any, Path | None]:
 
 
 def _run_cycle(args: argparse.Namespace) -> int:
-    from controllers.closed_loop import closed_loop_with_kpis, run_cycle
     from controllers.kpi import cycle_kpis, energy_balance
+    from controllers.registry import CYCLE_CONTROLLERS, cycle_controller
     from controllers.report import cycle_figures
 
     from .powertrain import Powertrain
@@ -336,20 +346,22 @@ def _run_cycle(args: argparse.Namespace) -> int:
         raise CliError(f"--output-step {args.output_step:g} is out of range: {n_points} output "
                        f"points for {cycle.duration:g} s, at most {MAX_OUTPUT_POINTS}; use "
                        f"--output-step >= {cycle.duration / (MAX_OUTPUT_POINTS - 1):.3g}")
-    stem = f"{cycle.name}_{args.launch}"
+    entry = cycle_controller(args.controller)
+    default = entry.name == next(iter(CYCLE_CONTROLLERS))
+    stem = f"{cycle.name}_{args.launch}" + ("" if default else f"_{entry.name}")
     outputs = _Outputs(args.out, args.force, [trace] if trace else [])
     paths = outputs.check([f"{stem}_{fig}.png" for fig in CYCLE_FIGURES] + [f"{stem}.csv"])
     partial_csv, note = outputs.check([f"{stem}.partial.csv", f"{stem}.partial.txt"])
     params = presets.passenger_car()
-    progress = _ProgressLine(f"{cycle.name} ({args.launch})", sys.stderr, not args.quiet)
+    progress = _ProgressLine(f"{cycle.name} ({args.launch}, {entry.name})", sys.stderr,
+                             not args.quiet)
     start = time.perf_counter()
     try:
         with _warnings_to_stderr():
             powertrain = Powertrain(params, args.launch)
-            model = closed_loop_with_kpis(powertrain)
+            prepared = entry.build(powertrain)
             built = time.perf_counter()
-            res = run_cycle(powertrain, cycle, model=model, output_step=args.output_step,
-                            progress=progress)
+            res = entry.run(powertrain, cycle, prepared, args.output_step, progress)
     except SimulationInterrupted as err:
         progress.close()
         return _interrupted(err, partial_csv, note, cycle.duration)
@@ -365,7 +377,10 @@ def _run_cycle(args: argparse.Namespace) -> int:
     kpis["energy_balance_relative_residual"] = energy_balance(res, args.launch)[
         "relative_residual"]
     kpis["build_time_s"], kpis["simulation_time_s"] = built - start, done - built
-    title = f"{cycle.name} ({args.launch.replace('_', ' ')}):"
+    for key, value in getattr(res, "meta", {}).items():  # a sampled controller's timing
+        if key.startswith("controller_time") or key in ("failures", "fallbacks"):
+            kpis[key if key.startswith("controller") else f"controller_{key}"] = value
+    title = f"{cycle.name} ({args.launch.replace('_', ' ')}, {entry.name}):"
     jobs: list[tuple[Path, Callable[[Path], Any]]] = [(paths[-1], res.to_csv)]
     try:
         figures = cycle_figures(res, params, title)
@@ -378,10 +393,10 @@ def _run_cycle(args: argparse.Namespace) -> int:
     if code:
         return code
     if args.json:
-        print(json.dumps(kpis, indent=2))
+        print(json.dumps({"controller": entry.name, **kpis}, indent=2))
     else:
         print(f"{cycle.name}, {cycle.duration:.0f} s (max {cycle.max_speed / KMH:.1f} km/h), "
-              f"launch: {args.launch}")
+              f"launch: {args.launch}, controller: {entry.name}")
         width = max(map(len, kpis))
         for key, value in kpis.items():
             print(f"  {key:<{width}}  {value:.6g}")

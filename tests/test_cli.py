@@ -234,3 +234,49 @@ def test_progress_line_on_a_log_is_periodic_and_silent_for_short_runs():
     off.last = -1e9
     off(900.0, 1800.0)
     assert quiet.getvalue() == ""
+
+
+def test_cycle_controller_flag_runs_the_named_ratio_law(tmp_path, capsys):
+    from controllers.closed_loop import BaselineSettings, closed_loop_with_kpis, run_cycle
+    from controllers.kpi import cycle_kpis
+    from cvt_casadi import cycles, presets
+    from cvt_casadi.powertrain import Powertrain
+
+    trace = tmp_path / "short.csv"
+    trace.write_text("time_s,speed_kmh\n0,0\n3,0\n12,30\n20,30\n")
+    figures = {}
+    for law in ("pi", "fuzzy"):
+        out = tmp_path / law
+        assert main(["cycle", str(trace), "--controller", law, "--out", str(out), "--json",
+                     "--quiet"]) == 0
+        figures[law] = json.loads(capsys.readouterr().out)
+        assert figures[law]["controller"] == law
+        suffix = "" if law == "pi" else "_fuzzy"   # the default keeps the old file names
+        assert (out / f"short_torque_converter{suffix}.csv").exists()
+        assert (out / f"short_torque_converter{suffix}_ratio.png").exists()
+    # the flag maps to BaselineSettings(ratio_law=...): the same figures as the library call
+    car = presets.passenger_car()
+    powertrain = Powertrain(car, "torque_converter")
+    direct = cycle_kpis(run_cycle(powertrain, cycles.from_csv(trace), model=closed_loop_with_kpis(
+        powertrain, BaselineSettings(ratio_law="fuzzy"))), car.engine)
+    assert figures["fuzzy"]["ratio_error_rms"] == pytest.approx(direct["ratio_error_rms"],
+                                                                rel=1e-9)
+    assert figures["fuzzy"]["ratio_error_rms"] != pytest.approx(figures["pi"]["ratio_error_rms"],
+                                                                rel=1e-3)
+
+
+def test_cycle_controller_flag_rejects_unknown_names(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["cycle", "nedc", "--controller", "mpc"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "--controller" in err and "'pi', 'fuzzy', 'lqr'" in err
+
+
+def test_the_controller_registry_is_one_entry_per_name():
+    from controllers.registry import CYCLE_CONTROLLERS, cycle_controller
+
+    assert list(CYCLE_CONTROLLERS) == ["pi", "fuzzy", "lqr"]
+    assert all(c.name == n for n, c in CYCLE_CONTROLLERS.items())
+    with pytest.raises(ValueError, match="must be one of"):
+        cycle_controller("nmpc")
