@@ -237,6 +237,8 @@ def test_progress_line_on_a_log_is_periodic_and_silent_for_short_runs():
 
 
 def test_cycle_controller_flag_runs_the_named_ratio_law(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+
     from controllers.closed_loop import BaselineSettings, closed_loop_with_kpis, run_cycle
     from controllers.kpi import cycle_kpis
     from cvt_casadi import cycles, presets
@@ -250,6 +252,7 @@ def test_cycle_controller_flag_runs_the_named_ratio_law(tmp_path, capsys):
         assert main(["cycle", str(trace), "--controller", law, "--out", str(out), "--json",
                      "--quiet"]) == 0
         figures[law] = json.loads(capsys.readouterr().out)
+        plt.close("all")  # the CLI leaves its figures open
         assert figures[law]["controller"] == law
         suffix = "" if law == "pi" else "_fuzzy"   # the default keeps the old file names
         assert (out / f"short_torque_converter{suffix}.csv").exists()
