@@ -7,6 +7,8 @@ keep the partial result when the plant integrator or the controller fails.
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 
 import numpy as np
@@ -198,6 +200,17 @@ def test_ctrl_c_stops_with_the_partial_result(plant, op):
         run_stepwise(plant, Interrupting(op.u["primary_force"]), 1.0, 0.5, x0=op.x,
                      inputs=op.u)
     assert len(info.value.partial) == 5 and info.value.time == pytest.approx(0.05)
+
+    class Signalling(Scripted):  # a real SIGINT: noted, the loop stops at the next sample
+        def step(self, t, y, preview):
+            if self.k == 5:
+                os.kill(os.getpid(), signal.SIGINT)
+            return super().step(t, y, preview)
+
+    with pytest.raises(SimulationInterrupted) as info:
+        run_stepwise(plant, Signalling(op.u["primary_force"]), 1.0, 0.5, x0=op.x, inputs=op.u)
+    part = info.value.partial
+    assert len(part) == 6 and part["ratio"].size == 6 and info.value.time == pytest.approx(0.06)
 
 
 def test_bad_input_and_bad_commands_are_rejected(plant, op):
