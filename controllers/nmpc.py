@@ -6,9 +6,10 @@ as the plant, the stiff slip mode replaced by its steady state).  The OCP
 (:class:`cvt_casadi.ocp.OCP`, addressed by signal name):
 
 * controls: ``primary_pressure_command`` and ``secondary_pressure_command`` within the valve
-  range ``[0, max_pressure]`` and a slew-rate bound ``pressure_rate`` (an **assumption**: no
-  valve slew rate is given in the seeds; 50 MPa/s lets a valve cross its range in 0.11 s, about
-  three of its time constants);
+  range ``[0, max_pressure]`` (5 saturation widths inside) and a slew-rate bound
+  ``pressure_rate`` (an **assumption**: no valve slew rate is given in the seeds; 200 MPa/s, a
+  command crossing the valve range in 28 ms, about one valve time constant; the classical laws
+  of the ratio-step comparison command up to 130-475 MPa/s unbounded);
 * costs: ratio error over the previewed reference; pressure effort and rate; the clamping
   losses ``pump_power + variator_torque_loss`` integrated over the horizon;
 * constraints (soft, exact L1 penalty): belt torque below the capacity of both pulleys with
@@ -16,10 +17,11 @@ as the plant, the stiff slip mode replaced by its steady state).  The OCP
   (engine, locked) speed within ``[idle, max_engine_speed_fraction * max_speed]``; the ratio
   within its geometric bounds (state bounds).
 
-The reference preview is the strategy's target ratio held over the horizon (``preview="hold"``)
-or, on a drive cycle, the target engine speed over the secondary speed the cycle's known future
-speed gives (``preview="cycle"``).  Infeasible references are clipped to the ratio range that
-the ratio limits and the engine-speed bounds allow at the measured speed.
+The reference preview (``preview="future"``) is the known future reference (ratio steps), or on a
+drive cycle the strategy's target engine speed over the secondary speed the cycle's known future
+speed gives; ``preview="hold"`` holds the present target over the horizon.  Infeasible
+references are clipped to the ratio range that the ratio limits and the engine-speed bounds
+allow at the measured speed.
 
 Robustness: a failed or timed-out solve (not ``Solve_Succeeded`` / ``Solved_To_Acceptable_Level``)
 applies the next control of the last successful plan (shifted), and after ``horizon`` failures
@@ -47,12 +49,18 @@ from cvt_casadi.presets import PassengerCar
 from .clamping import ClampingSettings, secondary_force_command
 from .pi import equilibrium_force, primary_radius, torque_ratio
 
-PREVIEWS = ("hold", "cycle")
+PREVIEWS = ("hold", "future")
 
 #: plant signals the NMPC measures (y order)
 MEASURED = ("ratio", "primary_pressure", "secondary_pressure", "secondary_speed",
             "primary_speed", "engine_speed", "engine_torque", "pump_torque")
 ACTUATED = ("primary_pressure_command", "secondary_pressure_command")
+#: loss outputs in the cost.  The pump power is left out: it follows the line pressure, a smooth
+#: maximum of the two cylinder pressures (width 20 kPa) whose kink at p_p = p_s is where the
+#: loss-optimal clamping sits, and its curvature stalled Ipopt (50 iterations without
+#: convergence in every sample of the ratio-step run, against 3-4 without it); the clamping-force
+#: proportional variator loss and the pressure-effort term stand for it.
+LOSS_SIGNALS = ("variator_torque_loss",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +78,7 @@ class RatioNMPCSettings:
     solver: str = "ipopt"
     qpsol: str = "qrqp"
     hessian: str = "gauss_newton"
+    regularization: float = 1e-3
     transcription: str = "multiple_shooting"
     method: str = "rk4"
     substeps: int = 1
@@ -77,12 +86,12 @@ class RatioNMPCSettings:
     terminal_weight: float = 1.0
     effort_weight: float = 1e-3
     rate_weight: float = 1e-5
-    loss_weight: float = 0.05
+    loss_weight: float = 0.0
     soft_weight: float = 1e4
     capacity_margin: float = 1.1
-    pressure_rate: float = 50e6  # Pa/s, assumption (see the module docstring)
+    pressure_rate: float = 200e6  # Pa/s, assumption (see the module docstring)
     max_engine_speed_fraction: float = 0.97
-    preview: str = "hold"
+    preview: str = "future"
     max_iter: int = 50
     time_limit: float = 0.2
     jit: bool = False
@@ -100,6 +109,18 @@ class RatioNMPCSettings:
                              "is out of range: must be within [0.5, 1]")
 
 
+def torque_ratio_window(params: PassengerCar, margin: float) -> tuple[float, float]:
+    """Admissible torque ratio at both pulleys: ``|tau| <= 1 / margin``, and with the CMM shift
+    law inside the table's torque-ratio range less 0.02 (the table is clamped beyond it, a kink
+    that stalls Newton steps; its range, -0.5..0.8, is inside the gross-slip limits)."""
+    low, high = -1.0 / margin, 1.0 / margin
+    if params.variator.shift_law == "cmm":
+        from cvt_casadi.components.variator_cmm_table import TORQUE_RATIO_GRID
+
+        low, high = max(low, TORQUE_RATIO_GRID[0] + 0.02), min(high, TORQUE_RATIO_GRID[1] - 0.02)
+    return low, high
+
+
 def ratio_ocp(params: PassengerCar, settings: RatioNMPCSettings | None = None,
               symbolic: tuple[str, ...] = ()) -> OCP:
     """The ratio-tracking OCP on the prediction model (see the module docstring)."""
@@ -108,16 +129,19 @@ def ratio_ocp(params: PassengerCar, settings: RatioNMPCSettings | None = None,
     ocp = OCP(model, horizon=s.horizon, dt=s.dt, transcription=s.transcription,
               method=s.method, substeps=s.substeps)
     p_max = params.hydraulics.max_pressure
+    # 5 saturation widths inside the valve range: the command stays off the valve's smooth
+    # saturation knee (its curvature would stall the Newton steps)
+    inset = 5.0 * params.hydraulics.pressure_width
     for name in ACTUATED:
-        ocp.control(name, lower=0.0, upper=p_max, rate=s.pressure_rate,
+        ocp.control(name, lower=inset, upper=p_max - inset, rate=s.pressure_rate,
                     weight=s.effort_weight, rate_weight=s.rate_weight)
     ocp.track("ratio", s.ratio_weight, terminal_weight=s.terminal_weight)
-    if s.loss_weight:
-        for name in ("pump_power", "variator_torque_loss"):
+    if s.loss_weight:  # clamping losses (see LOSS_SIGNALS)
+        for name in LOSS_SIGNALS:
             ocp.minimize(name, s.loss_weight * model.signal(name).nominal / 1e3)
+    low, high = torque_ratio_window(params, s.capacity_margin)
     for name in ("primary_torque_ratio", "secondary_torque_ratio"):
-        ocp.constrain(name, lower=-1.0 / s.capacity_margin, upper=1.0 / s.capacity_margin,
-                      soft=s.soft_weight)
+        ocp.constrain(name, lower=low, upper=high, soft=s.soft_weight)
     eng = params.engine
     ocp.constrain("primary_speed", lower=eng.idle_speed,
                   upper=s.max_engine_speed_fraction * eng.max_speed,
@@ -155,16 +179,17 @@ class RatioNMPC:
     params : PassengerCar
         The car the controller is designed for (the plant may differ: model mismatch).
     settings : RatioNMPCSettings, optional
-    reference : str
-        Name of the previewed reference the harness supplies (``"reference"``: the target
-        ratio; with ``preview="cycle"`` also ``"reference_speed"`` [m/s] and
-        ``"target_engine_speed"`` [rad/s] measured).
+    cycle : bool
+        On a drive cycle (:func:`controllers.closed_loop.run_cycle_sampled`): the strategy's
+        ``target_ratio`` and ``target_engine_speed`` are measured and the cycle's
+        ``reference_speed`` previewed; otherwise the previewed ``reference`` is the target ratio.
     """
 
     name = "nmpc"
     actuated = ACTUATED
 
-    def __init__(self, params: PassengerCar, settings: RatioNMPCSettings | None = None):
+    def __init__(self, params: PassengerCar, settings: RatioNMPCSettings | None = None, *,
+                 cycle: bool = False):
         self.params = params
         self.settings = s = settings or RatioNMPCSettings()
         self.dt = s.dt
@@ -172,11 +197,15 @@ class RatioNMPC:
         t0 = time.perf_counter()
         self.mpc: MPCStep = self.ocp.build(s.solver, qpsol=s.qpsol, hessian=s.hessian,
                                            jit=s.jit, max_iter=s.max_iter,
+                                           regularization=s.regularization,
                                            time_limit=s.time_limit if s.solver == "ipopt"
                                            else None)
         self.build_seconds = time.perf_counter() - t0
         self.model = self.ocp.model
-        self.measured = MEASURED + (("target_engine_speed",) if s.preview == "cycle" else ())
+        self.cycle = cycle
+        # on a drive cycle: the strategy's targets are measured, the cycle's speed previewed
+        self.measured = MEASURED + (("target_ratio", "target_engine_speed") if cycle else ())
+        self.references = ("reference_speed",) if cycle else ("reference",)
         self.preview_samples = s.horizon + 1
         self._i0 = params.driveline.final_drive_ratio
         self._r_w = params.vehicle.wheel_radius
@@ -216,42 +245,38 @@ class RatioNMPC:
         high = np.minimum(i_max, s.max_engine_speed_fraction * c.engine.max_speed / w)
         return np.minimum(low, high), high
 
-    def step(self, t: float, y: np.ndarray, preview: Mapping[str, np.ndarray] | np.ndarray
-             ) -> np.ndarray:
-        """One sample: measurements ``y`` (``measured`` order), reference preview."""
+    def step(self, t: float, y: np.ndarray, preview: Any) -> np.ndarray:
+        """One sample: measurements ``y`` (``measured`` order) and the reference preview
+        (array ``(len(references), preview_samples)`` or a mapping by name) -> pressure
+        commands [Pa]."""
         s, c = self.settings, self.params
         meas = dict(zip(self.measured, np.asarray(y, float).ravel(), strict=True))
+        if not isinstance(preview, Mapping):
+            rows = np.atleast_2d(np.asarray(preview, float))
+            preview = dict(zip(self.references, rows, strict=True))
         N = s.horizon
-        ref = self._reference(meas, preview)
         w_s = meas["secondary_speed"]
+        w_future = self._secondary_speed_preview(w_s, preview)
+        ref = self._reference(meas, preview, w_future)
         torque, engaged = self._input_torque(meas)
-        wheel = w_s / self._i0
-        wheel_preview: Any = wheel
-        if s.preview == "cycle" and isinstance(preview, Mapping) and "reference_speed" in preview:
-            v_future = np.asarray(preview["reference_speed"], float)[:N]
-            wheel_preview = np.maximum(v_future / self._r_w, 0.0)
-            wheel_preview = wheel_preview - wheel_preview[0] + wheel  # anchored at the plant
-        accel = np.gradient(np.broadcast_to(wheel_preview, (N,)).astype(float), s.dt) \
-            if np.ndim(wheel_preview) else 0.0
+        wheel = w_future[:N] / self._i0
+        accel = np.gradient(w_future, s.dt)[:N] / self._i0
         x0 = np.array([meas["ratio"], max(meas["primary_pressure"], 0.0),
                        max(meas["secondary_pressure"], 0.0)])
         if self._u_prev is None:
             self._u_prev = x0[1:].copy()
         p = np.array([upstream_inertia(c, s.launch, engaged)])
-        t0 = time.perf_counter()
-        sol = self.mpc.solve(x0, self._u_prev, {"wheel_speed": wheel_preview,
-                                                "wheel_acceleration": accel,
+        sol = self.mpc.solve(x0, self._u_prev, {"wheel_speed": wheel, "wheel_acceleration": accel,
                                                 "engine_speed": meas["engine_speed"],
                                                 "input_torque": torque},
                              {"ratio": ref}, p)
-        wall = time.perf_counter() - t0
         self.counters["steps"] += 1
         mode = 0
         if sol.success:
             u = sol.u0
             self._plan, self._plan_age = sol.u_plan, 0
             self.last_solution = sol
-        else:
+        else:  # the shifted previous plan, then the safe law
             self.counters["failures"] += 1
             self.mpc.reset()
             self._plan_age += 1
@@ -264,29 +289,39 @@ class RatioNMPC:
                 self.counters["fallback_law"] += 1
         u = np.clip(u, 0.0, c.hydraulics.max_pressure)
         self._u_prev = u.copy()
-        self.last_stats = {"wall_time_s": wall, "iterations": float(sol.iterations),
+        self.last_stats = {"wall_time_s": sol.wall_time, "iterations": float(sol.iterations),
                            "success": float(sol.success), "fallback": float(mode),
                            "reference_clipped": float(self._clipped)}
         return u
 
-    def _reference(self, meas: Mapping[str, float], preview: Any) -> np.ndarray:
-        """Target-ratio preview (N + 1 samples), clipped to the feasible window."""
+    def _secondary_speed_preview(self, w_s: float, preview: Mapping[str, Any]) -> np.ndarray:
+        """Secondary speed over the horizon (N + 1 samples) [rad/s]: the measured one held, or
+        on a cycle with ``preview="future"`` the cycle's future speed anchored at it."""
+        n = self.settings.horizon + 1
+        if self.cycle and self.settings.preview == "future":
+            v = np.resize(np.asarray(preview["reference_speed"], float), n)
+            w = v / self._r_w * self._i0
+            return np.maximum(w - w[0] + w_s, 0.0)
+        return np.full(n, w_s)
+
+    def _reference(self, meas: Mapping[str, float], preview: Mapping[str, Any],
+                   w_future: np.ndarray) -> np.ndarray:
+        """Target-ratio preview (N + 1 samples), clipped to the feasible window.
+
+        Bench / step tests: the ``"reference"`` preview (``"future"``) or its first value held
+        (``"hold"``).  Drive cycle: the strategy's target ratio held (``"hold"``), or its target
+        engine speed over the future secondary speed (``"future"``).
+        """
         s = self.settings
-        N = s.horizon
-        w_s = meas["secondary_speed"]
-        if s.preview == "cycle" and isinstance(preview, Mapping) and "reference_speed" in preview:
-            v_future = np.asarray(preview["reference_speed"], float)[:N + 1]
-            w_future = np.maximum(v_future / self._r_w * self._i0, 1.0)
-            w_future = w_future - w_future[0] + max(w_s, 1.0)
-            ref = meas["target_engine_speed"] / np.maximum(w_future, 1.0)
-            window = self._ratio_window(w_future)
+        n = s.horizon + 1
+        if self.cycle:
+            if s.preview == "future":
+                ref = meas["target_engine_speed"] / np.maximum(w_future, 1.0)
+            else:
+                ref = np.full(n, meas["target_ratio"])
         else:
-            raw = preview["reference"] if isinstance(preview, Mapping) else preview
-            raw = np.asarray(raw, float).ravel()
-            ref = np.resize(raw, N + 1) if raw.size != N + 1 else raw
-            if s.preview == "hold":
-                ref = np.full(N + 1, ref[0]) if raw.size == 1 else ref
-            window = self._ratio_window(np.full(N + 1, w_s))
-        clipped = np.clip(ref, *window)
+            raw = np.resize(np.asarray(preview["reference"], float), n)
+            ref = raw if s.preview == "future" else np.full(n, raw[0])
+        clipped = np.clip(ref, *self._ratio_window(w_future))
         self._clipped = bool(np.any(np.abs(clipped - ref) > 1e-9))
         return clipped

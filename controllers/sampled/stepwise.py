@@ -233,7 +233,8 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
                  noise_std: Mapping[str, float] | None = None, delay_steps: int = 0,
                  seed: int = 0, rtol: float = 1e-8, atol: float = 1e-8,
                  exogenous: Mapping[str, Any] | None = None,
-                 progress: Callable[[float, float], Any] | None = None) -> SimResult:
+                 progress: Callable[[float, float], Any] | None = None,
+                 params: Mapping[str, float] | None = None) -> SimResult:
     """Sampled-data closed loop, one controller call and one plant step per sample.
 
     At each sample ``t_k = k dt`` (``dt = controller.dt``): the measured signals at ``t_k``
@@ -271,6 +272,9 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
         Noise seed (the same draws as :func:`~.harness.run`).
     rtol, atol : float
         Plant integrator tolerances.
+    params : mapping, optional
+        Values of the plant's symbolic parameters (e.g. a friction coefficient other than the
+        controller's design value: parameter mismatch without rebuilding the plant).
     exogenous : mapping, optional
         Plant inputs following a number, TimeSeries or callable ``t -> value`` (e.g. a dyno's
         ``wheel_speed``, a cycle's ``reference_speed``), sampled at ``t_k`` and held over the
@@ -372,7 +376,7 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
     names_in, state_names = plant.names("input"), plant.names("state")
     measure = _measurement_function(plant, measured)
     sim = Simulator(plant, rtol=rtol, atol=atol)
-    sim.reset(x0=dict(zip(plant.names("state"), x_init, strict=True)))
+    sim.reset(x0=dict(zip(plant.names("state"), x_init, strict=True)), params=params)
     buffer = [u_fixed[act].copy() for _ in range(max(delay_steps, 1))]
     offsets = np.arange(n_prev)
     log = _Log()

@@ -390,14 +390,19 @@ class Transcribed:
         self.n_w, self.n_g = self.w.shape[0], self.g.shape[0]
         self._bounds()
 
-    def gauss_newton_hessian(self, triangular: bool = True) -> cs.Function:
+    def gauss_newton_hessian(self, triangular: bool = True,
+                             regularization: float = 0.0) -> cs.Function:
         """``(w, P, lam_f, lam_g) -> triu(2 lam_f J_r' J_r)``: the Gauss-Newton Hessian of the
         Lagrangian (curvature of the constraints and of the linear cost dropped), in the
-        signature of ``nlpsol``'s ``hess_lag`` option."""
+        signature of ``nlpsol``'s ``hess_lag`` option.  ``regularization`` adds
+        ``regularization * lam_f * I`` (scaled variables): directions the least-squares cost does
+        not see (e.g. raising both clamping forces at a constant force ratio) get curvature."""
         sym = cs.SX if self.symbol_type == "SX" else cs.MX
         lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", self.n_g)
         J = cs.jacobian(self.residuals, self.w)
         H = 2.0 * lam_f * cs.mtimes(J.T, J)
+        if regularization:  # Levenberg-Marquardt: curvature in directions the cost ignores
+            H = H + regularization * lam_f * sym.eye(self.n_w)
         return cs.Function("hess_lag", [self.w, self.P, lam_f, lam_g],
                            [cs.triu(H) if triangular else H],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

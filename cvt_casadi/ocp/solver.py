@@ -39,7 +39,6 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from .problem import Transcribed
 
 SOLVERS = ("ipopt", "sqp_rti", "fatrop")
 HESSIANS = ("gauss_newton", "exact")
@@ -102,12 +101,13 @@ class MPCSolution:
 
 
 class MPCStep:
-    """A transcribed OCP with its NLP solver, built once (see the module docstring)."""
+    """A transcribed OCP (:class:`~cvt_casadi.ocp.problem.Transcribed`) with its NLP solver,
+    built once (see the module docstring)."""
 
-    def __init__(self, nlp: Transcribed, solver: str = "ipopt", *, options: Mapping | None = None,
+    def __init__(self, nlp: Any, solver: str = "ipopt", *, options: Mapping | None = None,
                  qpsol: str = "osqp", jit: bool = False, jit_flags: tuple[str, ...] = ("-O1",),
                  max_iter: int | None = None, time_limit: float | None = None,
-                 hessian: str = "gauss_newton"):
+                 hessian: str = "gauss_newton", regularization: float = 1e-3):
         if solver not in SOLVERS:
             raise ValueError(f"solver = {solver!r} is not allowed: must be one of {SOLVERS}")
         if solver == "sqp_rti" and qpsol not in QP_SOLVERS:
@@ -130,7 +130,8 @@ class MPCStep:
         if solver == "fatrop":  # its interface derives its own (exact) Hessian
             hessian = "exact"
         if hessian == "gauss_newton":  # sqpmethod takes the full matrix, Ipopt triu
-            opts["hess_lag"] = nlp.gauss_newton_hessian(triangular=solver != "sqp_rti")
+            opts["hess_lag"] = nlp.gauss_newton_hessian(triangular=solver != "sqp_rti",
+                                                        regularization=regularization)
         opts.update(options or {})
         opts = {k: v for k, v in opts.items() if v is not None}
         if jit:
