@@ -39,7 +39,6 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-
 SOLVERS = ("ipopt", "sqp_rti", "fatrop")
 HESSIANS = ("gauss_newton", "exact")
 QP_SOLVERS = ("osqp", "qrqp", "hpipm", "qpoases")
