@@ -42,6 +42,7 @@ import numpy as np
 
 from cvt_casadi.components import hydraulics as hyd
 from cvt_casadi.components import torque_converter
+from cvt_casadi.components.variator import CMM_LAWS
 from cvt_casadi.ocp import OCP, MPCStep
 from cvt_casadi.prediction import ratio_prediction_model, upstream_inertia
 from cvt_casadi.presets import PassengerCar
@@ -52,8 +53,8 @@ from .pi import equilibrium_force, primary_radius, torque_ratio
 PREVIEWS = ("hold", "future")
 
 #: plant signals the NMPC measures (y order)
-MEASURED = ("ratio", "primary_pressure", "secondary_pressure", "secondary_speed",
-            "primary_speed", "engine_speed", "engine_torque", "pump_torque")
+MEASURED = ("ratio", "shift_rate", "primary_pressure", "secondary_pressure",
+            "secondary_speed", "primary_speed", "engine_speed", "engine_torque", "pump_torque")
 ACTUATED = ("primary_pressure_command", "secondary_pressure_command")
 #: loss outputs in the cost.  The pump power is left out: it follows the line pressure, a smooth
 #: maximum of the two cylinder pressures (width 20 kPa) whose kink at p_p = p_s is where the
@@ -81,7 +82,7 @@ class RatioNMPCSettings:
     regularization: float = 1e-3
     transcription: str = "multiple_shooting"
     method: str = "rk4"
-    substeps: int = 1
+    substeps: int = 2
     ratio_weight: float = 100.0
     terminal_weight: float = 1.0
     effort_weight: float = 1e-3
@@ -90,12 +91,20 @@ class RatioNMPCSettings:
     soft_weight: float = 1e4
     capacity_margin: float = 1.1
     pressure_rate: float = 200e6  # Pa/s, assumption (see the module docstring)
+    max_shift_rate: float = 3.0  # 1/s, |di/dt| bound (soft): drivability, inertia torque
+    delay_steps: int = 1  # actuator delay [samples] the controller compensates
     max_engine_speed_fraction: float = 0.97
     preview: str = "future"
     max_iter: int = 50
     time_limit: float = 0.2
     jit: bool = False
     launch: str = "torque_converter"
+    #: on a drive cycle the NMPC acts above this secondary speed with the launch device
+    #: engaged; below it (standstill, launch) the baseline controller's requests are applied
+    min_secondary_speed: float = 60.0  # rad/s (about 12 km/h with the car's final drive)
+    #: shift law of the prediction model when the car's is the CMM table: its smooth surrogate
+    #: (the B-spline through the table's scatter stalled Ipopt in ~45-70 % of the samples)
+    prediction_shift_law: str = "cmm_smooth"
 
     def __post_init__(self) -> None:
         if self.preview not in PREVIEWS:
@@ -104,6 +113,13 @@ class RatioNMPCSettings:
         if not (math.isfinite(self.capacity_margin) and self.capacity_margin >= 1.0):
             raise ValueError(f"capacity_margin = {self.capacity_margin!r} is out of range: "
                              "must be >= 1")
+        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or not (
+                0 <= self.delay_steps <= 10):
+            raise ValueError(f"delay_steps = {self.delay_steps!r} is out of range: must be an "
+                             "integer within [0, 10]")
+        if not (math.isfinite(self.max_shift_rate) and self.max_shift_rate > 0):
+            raise ValueError(f"max_shift_rate = {self.max_shift_rate!r} 1/s is out of range: "
+                             "must be > 0")
         if not 0.5 <= self.max_engine_speed_fraction <= 1.0:
             raise ValueError(f"max_engine_speed_fraction = {self.max_engine_speed_fraction!r} "
                              "is out of range: must be within [0.5, 1]")
@@ -114,7 +130,7 @@ def torque_ratio_window(params: PassengerCar, margin: float) -> tuple[float, flo
     law inside the table's torque-ratio range less 0.02 (the table is clamped beyond it, a kink
     that stalls Newton steps; its range, -0.5..0.8, is inside the gross-slip limits)."""
     low, high = -1.0 / margin, 1.0 / margin
-    if params.variator.shift_law == "cmm":
+    if params.variator.shift_law in CMM_LAWS:
         from cvt_casadi.components.variator_cmm_table import TORQUE_RATIO_GRID
 
         low, high = max(low, TORQUE_RATIO_GRID[0] + 0.02), min(high, TORQUE_RATIO_GRID[1] - 0.02)
@@ -125,6 +141,9 @@ def ratio_ocp(params: PassengerCar, settings: RatioNMPCSettings | None = None,
               symbolic: tuple[str, ...] = ()) -> OCP:
     """The ratio-tracking OCP on the prediction model (see the module docstring)."""
     s = settings or RatioNMPCSettings()
+    if params.variator.shift_law == "cmm" and s.prediction_shift_law != "cmm":
+        params = params.replace(variator=params.variator.replace(
+            shift_law=s.prediction_shift_law))
     model = ratio_prediction_model(params, launch=s.launch, symbolic=symbolic)
     ocp = OCP(model, horizon=s.horizon, dt=s.dt, transcription=s.transcription,
               method=s.method, substeps=s.substeps)
@@ -142,6 +161,8 @@ def ratio_ocp(params: PassengerCar, settings: RatioNMPCSettings | None = None,
     low, high = torque_ratio_window(params, s.capacity_margin)
     for name in ("primary_torque_ratio", "secondary_torque_ratio"):
         ocp.constrain(name, lower=low, upper=high, soft=s.soft_weight)
+    ocp.constrain("shift_rate", lower=-s.max_shift_rate, upper=s.max_shift_rate,
+                  soft=s.soft_weight / 100.0)
     eng = params.engine
     ocp.constrain("primary_speed", lower=eng.idle_speed,
                   upper=s.max_engine_speed_fraction * eng.max_speed,
@@ -202,9 +223,12 @@ class RatioNMPC:
                                            else None)
         self.build_seconds = time.perf_counter() - t0
         self.model = self.ocp.model
+        self._model_step = self.mpc.nlp.step_function  # the OCP's own discretisation
         self.cycle = cycle
         # on a drive cycle: the strategy's targets are measured, the cycle's speed previewed
-        self.measured = MEASURED + (("target_ratio", "target_engine_speed") if cycle else ())
+        self.measured = MEASURED + (("target_ratio", "target_engine_speed",
+                                     "primary_pressure_request", "secondary_pressure_request")
+                                    if cycle else ())
         self.references = ("reference_speed",) if cycle else ("reference",)
         self.preview_samples = s.horizon + 1
         self._i0 = params.driveline.final_drive_ratio
@@ -217,7 +241,9 @@ class RatioNMPC:
         self._plan: np.ndarray | None = None
         self._plan_age = 0
         self._u_prev: np.ndarray | None = None
-        self.counters = {"steps": 0, "failures": 0, "shifted_plan": 0, "fallback_law": 0}
+        self._pending: list[np.ndarray] = []
+        self.counters = {"steps": 0, "failures": 0, "shifted_plan": 0, "fallback_law": 0,
+                         "baseline": 0}
         self.last_stats: dict[str, float] = {}
         self.last_solution = None
 
@@ -259,17 +285,34 @@ class RatioNMPC:
         w_future = self._secondary_speed_preview(w_s, preview)
         ref = self._reference(meas, preview, w_future)
         torque, engaged = self._input_torque(meas)
+        if self.cycle and (w_s < s.min_secondary_speed or not engaged):
+            return self._baseline(meas)
         wheel = w_future[:N] / self._i0
         accel = np.gradient(w_future, s.dt)[:N] / self._i0
-        x0 = np.array([meas["ratio"], max(meas["primary_pressure"], 0.0),
-                       max(meas["secondary_pressure"], 0.0)])
+        x0 = self.model.vector("state", {
+            "ratio": meas["ratio"], "primary_pressure": max(meas["primary_pressure"], 0.0),
+            "secondary_pressure": max(meas["secondary_pressure"], 0.0),
+            "inertia_shift_rate": float(np.clip(meas["shift_rate"], -40.0, 40.0))},
+            check_bounds=False)
         if self._u_prev is None:
-            self._u_prev = x0[1:].copy()
-        p = np.array([upstream_inertia(c, s.launch, engaged)])
-        sol = self.mpc.solve(x0, self._u_prev, {"wheel_speed": wheel, "wheel_acceleration": accel,
-                                                "engine_speed": meas["engine_speed"],
-                                                "input_torque": torque},
-                             {"ratio": ref}, p)
+            self._u_prev = np.array([x0[self.model.index("primary_pressure")],
+                                     x0[self.model.index("secondary_pressure")]])
+            self._pending = [self._u_prev.copy() for _ in range(s.delay_steps)]
+        p = self.model.vector("parameter",
+                              {"upstream_inertia": upstream_inertia(c, s.launch, engaged)})
+        # actuator delay: the commands already sent act before this one does; predict the
+        # state at the time it takes effect with the prediction model's own step
+        preview_inputs = {"wheel_speed": wheel, "wheel_acceleration": accel,
+                          "engine_speed": meas["engine_speed"], "input_torque": torque}
+        for j, pending in enumerate(self._pending):
+            u_full = self.model.vector("input", {
+                "wheel_speed": float(wheel[min(j, N - 1)]),
+                "wheel_acceleration": float(accel[min(j, N - 1)]),
+                "engine_speed": meas["engine_speed"], "input_torque": torque,
+                "primary_pressure_command": pending[0],
+                "secondary_pressure_command": pending[1]}, check_bounds=False)
+            x0 = np.array(self._model_step(x0, u_full, p)[0]).ravel()
+        sol = self.mpc.solve(x0, self._u_prev, preview_inputs, {"ratio": ref}, p)
         self.counters["steps"] += 1
         mode = 0
         if sol.success:
@@ -283,15 +326,33 @@ class RatioNMPC:
             if self._plan is not None and self._plan_age < N:
                 u, mode = self._plan[:, self._plan_age], 1
                 self.counters["shifted_plan"] += 1
+            elif self.cycle:  # on a cycle the baseline's requests are the safe law
+                u, mode = np.array([meas["primary_pressure_request"],
+                                    meas["secondary_pressure_request"]]), 2
+                self.counters["fallback_law"] += 1
             else:
                 u = fallback_pressures(c, meas["ratio"], meas["primary_speed"], w_s, torque)
                 mode = 2
                 self.counters["fallback_law"] += 1
         u = np.clip(u, 0.0, c.hydraulics.max_pressure)
         self._u_prev = u.copy()
+        if self._pending:
+            self._pending = [*self._pending[1:], u.copy()]
         self.last_stats = {"wall_time_s": sol.wall_time, "iterations": float(sol.iterations),
                            "success": float(sol.success), "fallback": float(mode),
                            "reference_clipped": float(self._clipped)}
+        return u
+
+    def _baseline(self, meas: Mapping[str, float]) -> np.ndarray:
+        """Outside the NMPC's region (cycle: launch, standstill): the baseline's requests."""
+        u = np.clip([meas["primary_pressure_request"], meas["secondary_pressure_request"]],
+                    0.0, self.params.hydraulics.max_pressure)
+        self.mpc.reset()
+        self._u_prev, self._plan = u.copy(), None
+        self._pending = [u.copy() for _ in range(self.settings.delay_steps)]
+        self.counters["baseline"] += 1
+        self.last_stats = {"wall_time_s": 0.0, "iterations": 0.0, "success": 1.0,
+                           "fallback": 3.0, "reference_clipped": 0.0}
         return u
 
     def _secondary_speed_preview(self, w_s: float, preview: Mapping[str, Any]) -> np.ndarray:

@@ -48,7 +48,7 @@ def upstream_inertia(params: PassengerCar, launch: str = "torque_converter",
 
 def ratio_prediction_model(params: PassengerCar, *, launch: str = "torque_converter",
                            initial_ratio: float = 1.0, initial_wheel_speed: float = 40.0,
-                           symbolic: tuple[str, ...] = (),
+                           symbolic: tuple[str, ...] = (), shift_rate_lag: float = 0.02,
                            name: str = "ratio_prediction") -> Model:
     """Variator (quasi-static slip) + hydraulics + final drive with the wheel speed imposed.
 
@@ -65,16 +65,22 @@ def ratio_prediction_model(params: PassengerCar, *, launch: str = "torque_conver
     symbolic : tuple of str
         ``"<set>.<field>"`` of the sets in :data:`PREDICTION_PARAMETER_SETS` that become
         model parameters (e.g. ``"variator.friction_coefficient"``).
+    shift_rate_lag : float
+        Time constant [s] of the state ``inertia_shift_rate`` (a model parameter): the inertia
+        torque follows the shift rate with this lag, the regularisation of an implicit loop
+        (:func:`~cvt_casadi.components.variator.quasi_static_belt_torque`).
     name : str
         Model name.
 
     Returns
     -------
     Model
-        States ``ratio``, ``primary_pressure``, ``secondary_pressure``; inputs
+        States ``ratio``, ``primary_pressure``, ``secondary_pressure``,
+        ``inertia_shift_rate``; inputs
         ``wheel_speed``, ``wheel_acceleration``, ``engine_speed`` [rad/s, rad/s^2],
         ``input_torque`` [N m], ``primary_pressure_command``, ``secondary_pressure_command``
-        [Pa]; parameter ``upstream_inertia`` [kg m^2] and the symbolic fields; outputs of the
+        [Pa]; parameters ``upstream_inertia`` [kg m^2], ``shift_rate_lag`` [s] and the
+        symbolic fields; outputs of the
         hydraulics, the final drive and the variator (``primary_speed``, the torque ratios and
         capacities at both pulleys, ``traction_usage``, ``shift_rate``, ``pump_power``,
         ``variator_torque_loss``, ...).
@@ -102,7 +108,9 @@ def ratio_prediction_model(params: PassengerCar, *, launch: str = "torque_conver
     j_up = asm.builder.parameter("upstream_inertia", upstream_inertia(params, launch),
                                  "kg m^2", bounds=(0.0, 10.0),
                                  description="inertia turning with the primary shaft")
+    lag = asm.builder.parameter("shift_rate_lag", shift_rate_lag, "s", bounds=(1e-3, 1.0),
+                                description="lag of the shift rate the inertia torque follows")
     var.add_quasi_static_variator(asm, p["variator"], input_torque=t_in, upstream_inertia=j_up,
                                   secondary_acceleration=p["driveline"].final_drive_ratio
-                                  * a_wheel)
+                                  * a_wheel, shift_rate_lag=lag)
     return asm.build()

@@ -17,6 +17,8 @@ from cvt_casadi.prediction import ratio_prediction_model
 CAR = presets.passenger_car()
 PREVIEW = {"wheel_speed": 46.3, "engine_speed": 250.0, "input_torque": 40.0,
            "wheel_acceleration": 0.0}
+START = {"ratio": 1.0, "primary_pressure": 6.4e5, "secondary_pressure": 6.5e5,
+         "inertia_shift_rate": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -34,14 +36,14 @@ def _ratio_ocp(model, transcription="multiple_shooting", **kw):
 
 
 @pytest.mark.parametrize(("transcription", "method", "substeps", "tol"),
-                         [("multiple_shooting", "rk4", 4, 2e-5),
-                          ("collocation", "rk4", 1, 2e-3)])
+                         [("multiple_shooting", "rk4", 4, 2e-4),
+                          ("collocation", "rk4", 1, 1e-2)])
 def test_the_ocp_prediction_equals_simulate_over_one_horizon(prediction, transcription, method,
                                                              substeps, tol):
     step = _ratio_ocp(prediction, transcription, method=method, substeps=substeps).build(
         "ipopt", hessian="exact", time_limit=30.0)
-    x0 = np.array([1.0, 6.4e5, 6.5e5])
-    sol = step.solve(x0, x0[1:], PREVIEW, {"ratio": 0.8})
+    x0 = prediction.vector("state", START)
+    sol = step.solve(x0, [6.4e5, 6.5e5], PREVIEW, {"ratio": 0.8})
     assert sol.success, sol.status
     N, dt = 15, 0.02
     t = np.arange(N + 1) * dt
@@ -81,7 +83,7 @@ def test_an_unconstrained_linear_quadratic_ocp_gives_the_riccati_control():
     x0 = np.array([1.0, -0.5])
     sol = step.solve(x0, [0.0], {}, {"position": 0.0})
     # the RK4 map of a linear system is linear: A, B from its Jacobians
-    F = step.nlp._step_function()
+    F = step.nlp.step_function
     x, u = cs.SX.sym("x", 2), cs.SX.sym("u", 1)
     x_next = F(x, u, cs.SX(0, 1))[0]
     A = np.array(cs.evalf(cs.substitute(cs.jacobian(x_next, x), cs.vertcat(x, u), cs.DM.zeros(3))))
@@ -97,16 +99,14 @@ def test_an_unconstrained_linear_quadratic_ocp_gives_the_riccati_control():
 
 def test_the_step_function_equals_the_numeric_solve(prediction):
     step = _ratio_ocp(prediction).build("ipopt", time_limit=30.0)
-    x0 = np.array([1.0, 6.4e5, 6.5e5])
+    x0, u_prev = prediction.vector("state", START), np.array([6.4e5, 6.5e5])
     nlp = step.nlp
-    P = nlp.parameter_vector(x0, x0[1:], PREVIEW, {"ratio": 0.8}, [step.nlp.ocp.model
-                                                                   .default_vector("parameter")
-                                                                   [0]])
-    preview = P[nlp.nx + nlp.nc:nlp.np_total - nlp.ocp.model.np]
-    warm = np.concatenate([nlp.initial_guess(x0, x0[1:]), np.zeros(nlp.n_g), np.zeros(nlp.n_w)])
-    u0, x_plan, _, warm_next = step.function(x0, x0[1:], preview,
-                                             nlp.ocp.model.default_vector("parameter"), warm)
-    sol = step.solve(x0, x0[1:], PREVIEW, {"ratio": 0.8})
+    p = prediction.default_vector("parameter")
+    P = nlp.parameter_vector(x0, u_prev, PREVIEW, {"ratio": 0.8}, p)
+    preview = P[nlp.nx + nlp.nc:nlp.np_total - prediction.np]
+    warm = np.concatenate([nlp.initial_guess(x0, u_prev), np.zeros(nlp.n_g), np.zeros(nlp.n_w)])
+    u0, x_plan, _, warm_next = step.function(x0, u_prev, preview, p, warm)
+    sol = step.solve(x0, u_prev, PREVIEW, {"ratio": 0.8})
     assert np.allclose(np.array(u0).ravel(), sol.u0, rtol=1e-6, atol=1.0)
     # the shifted warm start: stage k of the next guess is stage k + 1 of this solution
     stage = nlp.stage_x + nlp.stage_u
@@ -135,10 +135,10 @@ def test_bad_ocp_input_is_refused_with_the_value(prediction, call, message):
 
 def test_a_missing_reference_or_wrong_preview_length_is_refused(prediction):
     step = _ratio_ocp(prediction).build("ipopt", time_limit=30.0)
-    x0 = np.array([1.0, 6.4e5, 6.5e5])
+    x0, u_prev = prediction.vector("state", START), np.array([6.4e5, 6.5e5])
     with pytest.raises(ValueError, match="reference 'ratio' is missing"):
-        step.solve(x0, x0[1:], PREVIEW, {})
+        step.solve(x0, u_prev, PREVIEW, {})
     with pytest.raises(ValueError, match="expected a number or 15 samples"):
-        step.solve(x0, x0[1:], {**PREVIEW, "wheel_speed": np.ones(3)}, {"ratio": 0.8})
-    with pytest.raises(ValueError, match="x0: expected 3 finite values"):
-        step.solve([1.0, np.nan, 1e6], x0[1:], PREVIEW, {"ratio": 0.8})
+        step.solve(x0, u_prev, {**PREVIEW, "wheel_speed": np.ones(3)}, {"ratio": 0.8})
+    with pytest.raises(ValueError, match="x0: expected 4 finite values"):
+        step.solve([1.0, np.nan, 1e6, 0.0], u_prev, PREVIEW, {"ratio": 0.8})

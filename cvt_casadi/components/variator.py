@@ -51,6 +51,8 @@ from ..model import Model, numeric_parameters
 from ..parameters import VariatorParams
 
 FORCE_NOMINAL = 1.0e4  # N, default clamping force of the bench
+#: shift laws read from the CMM table: its B-spline, or its smooth polynomial surrogate
+CMM_LAWS = ("cmm", "cmm_smooth")
 
 
 def _quadratic_in_log_ratio(ratio: Any, anchors: tuple, values: tuple) -> Any:
@@ -224,6 +226,8 @@ def _cmm_table(ratio: Any, torque_ratio: Any, params: VariatorParams) -> tuple[A
 
     table.check_geometry(params.belt_length, params.center_distance,
                          params.friction_coefficient, params.sheave_half_angle)
+    if params.shift_law == "cmm_smooth":  # explicit polynomial surrogate of the table
+        return table.smooth_table(ratio, torque_ratio)
     func = table.combined_interpolant()
     if backend(ratio, torque_ratio).symbolic:
         out = func(ratio, torque_ratio)
@@ -239,6 +243,8 @@ def _cmm_table(ratio: Any, torque_ratio: Any, params: VariatorParams) -> tuple[A
 def thrust_ratio(ratio: Any, torque_ratio: Any, params: VariatorParams) -> Any:
     """Equilibrium thrust ratio ``kappa = F_p / F_s`` at steady ratio [-].
 
+    ``shift_law = "cmm_smooth"``: the table's smooth polynomial surrogate
+    (:func:`cvt_casadi.components.variator_cmm_table.smooth_table`, for prediction models).
     ``shift_law = "cmm"``: the CMM wrap-arc model (seed 003 ch. 2,
     :mod:`cvt_casadi.components.variator_cmm`), tabulated on the car's geometry and read
     through a cubic B-spline of ``ln kappa(i, tau)``
@@ -250,7 +256,7 @@ def thrust_ratio(ratio: Any, torque_ratio: Any, params: VariatorParams) -> Any:
     inverts it, ``kappa(i, -tau) = 1 / kappa(i, tau)`` (driver and driven swap roles).
     """
     m = backend(ratio, torque_ratio)
-    if params.shift_law == "cmm":
+    if params.shift_law in CMM_LAWS:
         return m.exp(_cmm_table(ratio, torque_ratio, params)[0])
     return m.exp(params.thrust_ratio_coefficient * torque_ratio * m.log(ratio))
 
@@ -289,7 +295,7 @@ def shift_law(ratio: Any, primary_force: Any, secondary_force: Any, torque_ratio
     ``speed = 1`` it is the rate per unit primary speed [1/rad].
     """
     m = backend(ratio, primary_force, secondary_force)
-    if params.shift_law == "cmm":  # one table call gives kappa and the creep gain
+    if params.shift_law in CMM_LAWS:  # one table call gives kappa and the creep gain
         log_kappa, gain = _cmm_table(ratio, torque_ratio, params)
         floor = params.force_floor
         equilibrium = m.exp(log_kappa) * secondary_force
@@ -421,21 +427,24 @@ def add_variator(asm: Assembly, p: Any, *, primary: str = "primary_speed",
 def quasi_static_belt_torque(input_torque: Any, ratio: Any, secondary_speed: Any,
                              secondary_acceleration: Any, primary_force: Any,
                              secondary_force: Any, primary_radius: Any, secondary_radius: Any,
-                             upstream_inertia: Any, params: VariatorParams) -> tuple:
+                             upstream_inertia: Any, params: VariatorParams,
+                             inertia_shift_rate: Any) -> tuple:
     """Belt torque, torque ratios, shift rate and losses of a variator without slip dynamics.
 
     With the slip mode taken as infinitely fast (its eigenvalues are -9e3 ... -2.5e4 1/s), the
     belt runs at the slip its traction curve needs, ``w_p = i w_s``, and the primary shaft's
     torque balance (seed 001 eq. 36 with the loss torque) gives the belt torque
 
-    ``T_p = T_in - T_loss,p - J_up dw_p/dt``, ``dw_p/dt = (di/dt) w_s + i dw_s/dt``,
+    ``T_p = T_in - T_loss,p - J_up [r w_s + i dw_s/dt]``,
 
-    ``J_up`` the inertia turning with the primary (pulley, turbine and, locked, the engine).
-    ``T_p`` enters the shift rate through ``tau_s`` and the loss through ``c_T |T_p|``; both
-    are resolved by one substitution from ``T_p0 = T_in - T_loss,p(T_in)`` (the shift rate and
-    the loss at ``T_p0``, then ``T_p``): explicit, so a multiple-shooting step stays explicit.
-    The error is second order in the inertia and loss couplings (a test measures it against the
-    implicit solution).
+    ``J_up`` the inertia turning with the primary (pulley, turbine and, locked, the engine) and
+    ``r`` the shift rate its inertia torque follows (``inertia_shift_rate``).  With ``r = di/dt``
+    the balance is implicit: ``T_p`` sets ``tau_s``, the CMM thrust ratio moves strongly with
+    ``tau`` (d ln kappa / d tau about 0.6), so the shift rate moves with ``T_p``, and the loop
+    gain ``J_up w_s (d(di/dt)/d tau) / T_cap`` is about 1 on the car with the engine coupled: a
+    substitution does not converge.  :func:`add_quasi_static_variator` therefore makes ``r`` a
+    state lagging ``di/dt`` (a singular perturbation of the implicit loop; the lag is its
+    ``shift_rate_lag``).  The loss's ``c_T |T_p|`` term is taken at ``T_in`` (``c_T`` about 1 %).
 
     Returns
     -------
@@ -445,29 +454,22 @@ def quasi_static_belt_torque(input_torque: Any, ratio: Any, secondary_speed: Any
     p = params
     w_s = secondary_speed
     w_p = ratio * w_s
-
-    def balance(torque: Any, inertia_torque: Any) -> tuple:
-        lam = torque / belt_torque(1.0, _positive_force(secondary_force, p), primary_radius, p)
-        taus = torque_ratios(lam, primary_force, secondary_force, p)
-        losses = loss_torques(ratio, primary_force, secondary_force, torque, w_p, w_s,
-                              primary_radius, secondary_radius, p)
-        t_p = input_torque - losses[0] - inertia_torque
-        return t_p, taus
-
-    t_p0, taus0 = balance(input_torque, 0.0)
-    rate0 = shift_rate(ratio, w_p, primary_force, secondary_force, taus0[1], p)
-    t_p1, _ = balance(t_p0, upstream_inertia * (rate0 * w_s + ratio * secondary_acceleration))
-    lam = t_p1 / belt_torque(1.0, _positive_force(secondary_force, p), primary_radius, p)
+    unit_torque = belt_torque(1.0, _positive_force(secondary_force, p), primary_radius, p)
+    loss_in = loss_torques(ratio, primary_force, secondary_force, input_torque, w_p, w_s,
+                           primary_radius, secondary_radius, p)[0]
+    t_p = input_torque - loss_in - upstream_inertia * (inertia_shift_rate * w_s
+                                                       + ratio * secondary_acceleration)
+    lam = t_p / unit_torque
     taus = torque_ratios(lam, primary_force, secondary_force, p)
     rate = shift_rate(ratio, w_p, primary_force, secondary_force, taus[1], p)
-    losses = loss_torques(ratio, primary_force, secondary_force, t_p1, w_p, w_s,
+    losses = loss_torques(ratio, primary_force, secondary_force, t_p, w_p, w_s,
                           primary_radius, secondary_radius, p)
-    return t_p1, taus, rate, losses, lam
+    return t_p, taus, rate, losses, lam
 
 
 def add_quasi_static_variator(asm: Assembly, p: Any, *, input_torque: Any,
                               upstream_inertia: Any, secondary_acceleration: Any = 0.0,
-                              primary: str = "primary_speed",
+                              shift_rate_lag: Any = 0.02, primary: str = "primary_speed",
                               secondary: str = "secondary_speed") -> None:
     """Submodel: the variator with quasi-static slip (a reduced model for prediction).
 
@@ -477,16 +479,21 @@ def add_quasi_static_variator(asm: Assembly, p: Any, *, input_torque: Any,
     torque balance (:func:`quasi_static_belt_torque`) with ``input_torque`` [N m] the torque
     the launch device delivers to the primary shaft, ``upstream_inertia`` [kg m^2] and the
     secondary acceleration [rad/s^2]; the shift law, capacities, torque ratios and losses are
-    the dynamic variator's formulas, published under the same names (no slip outputs).
+    the dynamic variator's formulas, published under the same names (no slip outputs).  The
+    state ``inertia_shift_rate`` [1/s] follows the shift rate with the time constant
+    ``shift_rate_lag`` [s]: ``d r / dt = (di/dt - r) / shift_rate_lag`` (see
+    :func:`quasi_static_belt_torque` for why the inertia torque cannot take ``di/dt`` itself).
     """
     ratio = asm["ratio"]
     w_p, w_s = asm.speed(primary), asm.speed(secondary)
     f_p, f_s = asm["primary_force"], asm["secondary_force"]
     r_p, r_s = geometry.radii_from_ratio(ratio, p.belt_length, p.center_distance)
+    lagged = asm.state("inertia_shift_rate", start=0.0)
     t_p, taus, rate, losses, lam = quasi_static_belt_torque(
         input_torque, ratio, w_s, secondary_acceleration, f_p, f_s, r_p, r_s,
-        upstream_inertia, p)
+        upstream_inertia, p, lagged)
     asm.ode("ratio", rate)
+    asm.ode("inertia_shift_rate", (rate - lagged) / shift_rate_lag)
     # the secondary's share reaches the wheel (the primary's balance is inside T_p)
     asm.torque(secondary, ratio * t_p - losses[1])
     _publish_belt(asm, p, ratio, w_p, w_s, f_p, f_s, r_p, r_s, lam, t_p, taus, rate, losses)

@@ -151,6 +151,69 @@ def interpolants() -> tuple[cs.Function, cs.Function]:
                         ["cmm_creep_coefficient"]))
 
 
+#: degrees in ``(ln i, tau)`` of the smooth surrogate (:func:`smooth_table`)
+SMOOTH_DEGREES = (5, 5)
+
+
+@functools.cache
+def smooth_coefficients(degrees: tuple[int, int] = SMOOTH_DEGREES) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+    """Least-squares polynomial coefficients of ``ln kappa`` and ``ln k_c`` in
+    ``(ln i, tau)`` over the stored table, shape ``(degrees[0] + 1, degrees[1] + 1)`` each."""
+    table = load_table()
+    s, t = np.meshgrid(np.log(table["ratio"]), table["torque_ratio"], indexing="ij")
+    powers = [(a, b) for a in range(degrees[0] + 1) for b in range(degrees[1] + 1)]
+    basis = np.stack([(s**a * t**b).ravel() for a, b in powers], axis=1)
+    out = []
+    for values in (np.log(table["thrust_ratio"]), np.log(table["creep_coefficient"])):
+        coef, *_ = np.linalg.lstsq(basis, values.ravel(), rcond=None)
+        out.append(coef.reshape(degrees[0] + 1, degrees[1] + 1))
+    return out[0], out[1]
+
+
+def smooth_fit_residuals(degrees: tuple[int, int] = SMOOTH_DEGREES) -> dict[str, float]:
+    """Max and rms residual of :func:`smooth_table` on the table's points (``ln kappa``,
+    ``ln k_c``)."""
+    table = load_table()
+    r, t = np.meshgrid(table["ratio"], table["torque_ratio"], indexing="ij")
+    log_kappa, creep = smooth_table(r, t, degrees)
+    res = {"log_thrust_ratio": log_kappa - np.log(table["thrust_ratio"]),
+           "log_creep_coefficient": np.log(creep) - np.log(table["creep_coefficient"])}
+    out = {}
+    for name, err in res.items():
+        out[f"{name}_max"] = float(np.max(np.abs(err)))
+        out[f"{name}_rms"] = float(np.sqrt(np.mean(err**2)))
+    return out
+
+
+def smooth_table(ratio: Any, torque_ratio: Any, degrees: tuple[int, int] = SMOOTH_DEGREES
+                 ) -> tuple[Any, Any]:
+    """Smooth surrogate of the CMM table: ``(ln kappa, k_c)`` from polynomials in
+    ``(ln i, tau)`` fitted by least squares to the stored table (:func:`smooth_coefficients`).
+
+    Explicit expressions (no interpolant call), analytic in both arguments: for prediction models
+    of optimisers, where the B-spline through the table's numerical scatter (``k_c`` wiggles of
+    about 10 % between neighbouring points near gross slip; :func:`smooth_fit_residuals`) and its
+    clamped edges stall Newton steps.  ``tau`` is smoothly clamped to the table's range (width
+    0.02); the ratio is not (its range covers the end stops).
+    """
+    from .._math import backend, smooth_clamp
+
+    m = backend(ratio, torque_ratio)
+    lo, hi = TORQUE_RATIO_GRID[0], TORQUE_RATIO_GRID[1]
+    s, t = m.log(ratio), smooth_clamp(torque_ratio, lo, hi, 0.02)
+    values = []
+    for coef in smooth_coefficients(degrees):
+        acc = 0.0
+        for a in range(coef.shape[0] - 1, -1, -1):  # Horner in s of Horner in t
+            row = 0.0
+            for b in range(coef.shape[1] - 1, -1, -1):
+                row = row * t + float(coef[a, b])
+            acc = acc * s + row
+        values.append(acc)
+    return values[0], m.exp(values[1])
+
+
 def check_geometry(belt_length: Any, center_distance: Any, friction_coefficient: Any = None,
                    sheave_half_angle: Any = None) -> None:
     """Raise ``ValueError`` unless geometry, friction coefficient and sheave angle are the

@@ -298,6 +298,11 @@ class Transcribed:
     def _build(self) -> None:
         ocp, m, N, dt = self.ocp, self.ocp.model, self.ocp.horizon, self.ocp.dt
         step = self._step_function()
+        d = ocp.discretization
+        #: one interval of the transcription's dynamics, ``(x, u, p) -> (x_next, y)``
+        self.step_function = step if step is not None else discretize(
+            m, dt, "collocation", degree=d.degree, scheme=d.scheme,
+            name=f"{m.name}_ocp_collocation")
         # SX (one expanded graph, fast derivatives) unless a step cannot be expanded (CVODES,
         # a Newton solve inside)
         sym = cs.SX if step is None or step.is_a("SXFunction") else cs.MX

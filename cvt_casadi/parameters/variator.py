@@ -9,7 +9,7 @@ import re
 from .. import geometry
 from .base import Parameters, as_real, choice, quantity
 
-SHIFT_LAWS = ("ide", "cmm_creep", "cmm")
+SHIFT_LAWS = ("ide", "cmm_creep", "cmm", "cmm_smooth")
 
 # geometry's symbols -> the fields they come from (for cross-field error messages)
 _FIELD_OF = {"r_p_min": "primary_min_radius", "r_s_min": "secondary_min_radius",
