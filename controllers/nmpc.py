@@ -125,6 +125,11 @@ class RatioNMPCSettings:
                              "is out of range: must be within [0.5, 1]")
 
 
+#: the drive-cycle settings (``cvt-casadi cycle NAME --controller nmpc``): a 0.1 s sample and a
+#: 0.8 s horizon (the strategy's targets move slowly), RK4 sub-steps of 12.5 ms
+CYCLE_SETTINGS = RatioNMPCSettings(dt=0.1, horizon=8, substeps=8, delay_steps=0)
+
+
 def torque_ratio_window(params: PassengerCar, margin: float) -> tuple[float, float]:
     """Admissible torque ratio at both pulleys: ``|tau| <= 1 / margin``, and with the CMM shift
     law inside the table's torque-ratio range less 0.02 (the table is clamped beyond it, a kink

@@ -75,6 +75,36 @@ CYCLE_CONTROLLERS: dict[str, CycleController] = {
 }
 
 
+def _nmpc() -> CycleController:
+    def build(powertrain: Any) -> Any:
+        from .closed_loop import closed_loop_with_kpis
+        from .nmpc import CYCLE_SETTINGS, RatioNMPC
+
+        if powertrain.launch != CYCLE_SETTINGS.launch:
+            import dataclasses as dc
+
+            settings = dc.replace(CYCLE_SETTINGS, launch=powertrain.launch)
+        else:
+            settings = CYCLE_SETTINGS
+        return (closed_loop_with_kpis(powertrain, external_pressure=True),
+                RatioNMPC(powertrain.params, settings, cycle=True))
+
+    def run(powertrain: Any, cycle: Any, built: Any, output_step: float, progress: Any) -> Any:
+        from .closed_loop import run_cycle_sampled
+
+        model, controller = built
+        step = max(round(output_step / controller.dt), 1) * controller.dt
+        return run_cycle_sampled(powertrain, cycle, controller, model=model, output_step=step,
+                                 progress=progress)
+
+    return CycleController("nmpc", "NMPC on both valve pressures (sampled every 0.1 s, 0.8 s "
+                                   "preview of the cycle; the baseline below 12 km/h)",
+                           build, run)
+
+
+CYCLE_CONTROLLERS["nmpc"] = _nmpc()
+
+
 def cycle_controller(name: str) -> CycleController:
     """The entry named ``name``; ``ValueError`` listing the known names otherwise."""
     try:

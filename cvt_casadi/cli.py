@@ -2,7 +2,7 @@
 
 * ``cvt-casadi cycle wltc_class3b``: the baseline closed loop of the passenger car over a drive
   cycle (one integrator run); prints the KPI table and writes figures and CSV.
-  ``--controller pi|fuzzy|lqr`` picks the ratio law (:mod:`controllers.registry`, one entry
+  ``--controller pi|fuzzy|lqr|nmpc`` picks the ratio law (:mod:`controllers.registry`, one entry
   per controller).
 * ``cvt-casadi step``: a secondary clamping-force step on the control-oriented variator.
 
