@@ -376,7 +376,7 @@ def run_cycle_sampled(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str
                       controller: Any, *, settings: BaselineSettings | None = None,
                       output_step: float | None = None, rtol: float = 1e-5, atol: float = 1e-5,
                       noise_std: Any = None, delay_steps: int = 0, progress: Any = None,
-                      model: Model | None = None) -> SimResult:
+                      model: Model | None = None, grade: Any = 0.0) -> SimResult:
     """The drive cycle with the valves driven by an external sampled controller.
 
     The plant is :func:`closed_loop_with_kpis` with ``external_pressure=True`` (driver,
@@ -409,6 +409,8 @@ def run_cycle_sampled(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str
         As :func:`~controllers.sampled.stepwise.run_stepwise`.
     model : Model, optional
         A prebuilt plant (``closed_loop_with_kpis(..., external_pressure=True)``).
+    grade : float or TimeSeries
+        Road grade [rad] (an exogenous input, sampled at the sample times).
 
     Returns
     -------
@@ -441,9 +443,10 @@ def run_cycle_sampled(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str
     t0 = float(cycle.time[0])
     run_trace = cycle if t0 == 0.0 else cycle.slice(t0, float(cycle.time[-1]))
     model = model or closed_loop_with_kpis(powertrain, settings, external_pressure=True)
-    exogenous = reference_inputs(run_trace)
+    exogenous: dict[str, Any] = dict(reference_inputs(run_trace), grade=grade)
     # the valves before the first command: the baseline's requests at the initial state
-    at_start = model.evaluate(u={n: float(s(0.0)) for n, s in exogenous.items()})
+    at_start = model.evaluate(u={n: float(s(0.0)) if callable(s) else float(s)
+                                 for n, s in exogenous.items()})
     start = {cmd: at_start[cmd.replace("_command", "_request")] for cmd in PRESSURE_COMMANDS}
     res = run_stepwise(model, controller, {"reference_speed": exogenous["reference_speed"]},
                        run_trace.duration, inputs=start, noise_std=noise_std,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .components.load import viscous_load_model
@@ -145,3 +147,28 @@ def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
     force = TimeSeries([0.0, step_time], [force_before, force_after], "previous")
     return simulate(model, t, inputs={"input_torque": input_torque, "secondary_force": force},
                     rtol=rtol, atol=rtol)
+
+
+def typical_operating_conditions() -> tuple[Any, TimeSeries]:
+    """Seed 004's "typical cycle conditions" (section 4, Fig. 3b) as a trace and a grade.
+
+    Start-up and acceleration to 80 km/h (the ratio from its maximum to its minimum), constant
+    speed, throttle off to 40 km/h (the primary drains, the ratio rises), acceleration again to
+    70 km/h, a rise of the driving resistance (a 6 % grade from 85 to 105 s: the secondary
+    pressure must rise to transfer the torque) and the stop.  The seed gives no numbers for the
+    trace: speeds and times are chosen here to pass through each condition (neutral is not
+    modelled).  Returns ``(DriveCycle, grade [rad] as a TimeSeries)``.
+    """
+    import math
+
+    from .cycles import DriveCycle
+
+    kmh = 1.0 / 3.6
+    time = [0.0, 3.0, 23.0, 40.0, 52.0, 62.0, 75.0, 110.0, 125.0, 130.0]
+    speed = [0.0, 0.0, 80.0, 80.0, 40.0, 40.0, 70.0, 70.0, 0.0, 0.0]
+    cycle = DriveCycle("seed004_typical", time, [v * kmh for v in speed],
+                       "seed 004 section 4 (trace chosen here)")
+    slope = math.atan(0.06)
+    grade = TimeSeries([0.0, 85.0, 90.0, 100.0, 105.0, 130.0],
+                       [0.0, 0.0, slope, slope, 0.0, 0.0])
+    return cycle, grade

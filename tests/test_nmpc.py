@@ -47,3 +47,25 @@ def test_bad_nmpc_settings_are_refused():
         RatioNMPCSettings(preview="later")
     with pytest.raises(ValueError, match=r"capacity_margin = 0\.9"):
         RatioNMPCSettings(capacity_margin=0.9)
+
+
+def test_the_nmpc_drives_seed_004s_start_up_on_the_whole_car():
+    from controllers import kpi
+    from controllers.closed_loop import run_cycle_sampled
+    from controllers.nmpc import CYCLE_SETTINGS
+    from cvt_casadi.powertrain import Powertrain
+    from cvt_casadi.scenarios import typical_operating_conditions
+
+    cycle, grade = typical_operating_conditions()
+    cycle = cycle.slice(0.0, 16.0)  # start-up and acceleration
+    ctrl = RatioNMPC(CAR, CYCLE_SETTINGS, cycle=True)
+    pt = Powertrain(CAR, "torque_converter")
+    res = run_cycle_sampled(pt, cycle, ctrl, output_step=0.1, grade=grade)
+    active = ctrl.counters["steps"]  # NMPC solves (baseline samples counted apart)
+    assert active > 40  # the NMPC took over once the converter locked above 12 km/h
+    assert ctrl.counters["fallback_law"] <= 0.1 * active
+    kpis = kpi.cycle_kpis(res, CAR.engine)
+    assert kpis["time_above_capacity_s"] == 0.0
+    assert kpis["speed_error_rms_kmh"] < 2.0
+    balance = kpi.energy_balance(res, "torque_converter")
+    assert abs(balance["relative_residual"]) < 1e-3
