@@ -82,16 +82,17 @@ class RatioNMPCSettings:
     regularization: float = 1e-3
     transcription: str = "multiple_shooting"
     method: str = "rk4"
-    substeps: int = 2
+    substeps: int = 4  # RK4 sub-steps of 5 ms: the lag state's eigenvalue is about -200 1/s
     ratio_weight: float = 100.0
     terminal_weight: float = 1.0
-    effort_weight: float = 1e-3
+    effort_weight: float = 1e-4
     rate_weight: float = 1e-5
     loss_weight: float = 0.0
     soft_weight: float = 1e4
     capacity_margin: float = 1.1
     pressure_rate: float = 200e6  # Pa/s, assumption (see the module docstring)
     max_shift_rate: float = 3.0  # 1/s, |di/dt| bound (soft): drivability, inertia torque
+    shift_rate_lag: float = 0.01  # s, lag of the inertia shift rate (prediction model)
     delay_steps: int = 1  # actuator delay [samples] the controller compensates
     max_engine_speed_fraction: float = 0.97
     preview: str = "future"
@@ -126,8 +127,10 @@ class RatioNMPCSettings:
 
 
 #: the drive-cycle settings (``cvt-casadi cycle NAME --controller nmpc``): a 0.1 s sample and a
-#: 0.8 s horizon (the strategy's targets move slowly), RK4 sub-steps of 12.5 ms
-CYCLE_SETTINGS = RatioNMPCSettings(dt=0.1, horizon=8, substeps=8, delay_steps=0)
+#: 0.8 s horizon (the strategy's targets move slowly), RK4 sub-steps of 12.5 ms (with the
+#: inertia shift rate lagged by 20 ms: stable)
+CYCLE_SETTINGS = RatioNMPCSettings(dt=0.1, horizon=8, substeps=8, delay_steps=0,
+                                   shift_rate_lag=0.02)
 
 
 def torque_ratio_window(params: PassengerCar, margin: float) -> tuple[float, float]:
@@ -304,7 +307,8 @@ class RatioNMPC:
                                      x0[self.model.index("secondary_pressure")]])
             self._pending = [self._u_prev.copy() for _ in range(s.delay_steps)]
         p = self.model.vector("parameter",
-                              {"upstream_inertia": upstream_inertia(c, s.launch, engaged)})
+                              {"upstream_inertia": upstream_inertia(c, s.launch, engaged),
+                               "shift_rate_lag": s.shift_rate_lag})
         # actuator delay: the commands already sent act before this one does; predict the
         # state at the time it takes effect with the prediction model's own step
         preview_inputs = {"wheel_speed": wheel, "wheel_acceleration": accel,
