@@ -225,7 +225,8 @@ class RatioNMPC:
         self.ocp = ratio_ocp(params, s)
         t0 = time.perf_counter()
         self.mpc: MPCStep = self.ocp.build(s.solver, qpsol=s.qpsol, hessian=s.hessian,
-                                           jit=s.jit, max_iter=s.max_iter,
+                                           jit=s.jit,
+                                           max_iter=None if s.solver == "sqp_rti" else s.max_iter,
                                            regularization=s.regularization,
                                            time_limit=s.time_limit if s.solver == "ipopt"
                                            else None)
