@@ -24,10 +24,12 @@ references are clipped to the ratio range that the ratio limits and the engine-s
 allow at the measured speed.
 
 Robustness: a failed or timed-out solve (not ``Solve_Succeeded`` / ``Solved_To_Acceptable_Level``)
-applies the next control of the last successful plan (shifted), and after ``horizon`` failures
-in a row the safe fallback law (:func:`fallback_pressures`: the 1.3 safety-factor clamping of
-:mod:`controllers.clamping` and the ratio-holding primary force ``kappa F_s``); every failure and
-fallback is counted in :attr:`RatioNMPC.counters` and reported per step in ``last_stats``.
+applies the next control of the last successful plan (shifted) unless it clamps the secondary
+less than the safe law does, and after ``horizon`` failures in a row the safe law
+(:func:`fallback_pressures`: the 1.3 safety-factor clamping of :mod:`controllers.clamping` and
+the ratio-holding primary force ``kappa F_s``; on a drive cycle the baseline controller's
+requests); every failure and fallback is counted in :attr:`RatioNMPC.counters` and reported
+per step in ``last_stats``.
 """
 
 from __future__ import annotations
@@ -276,8 +278,11 @@ class RatioNMPC:
         c, s = self.params, self.settings
         i_min, i_max = c.variator.ratio_limits
         w = np.maximum(np.abs(secondary_speed), 1.0)
-        low = np.maximum(i_min, c.engine.idle_speed / w)
-        high = np.minimum(i_max, s.max_engine_speed_fraction * c.engine.max_speed / w)
+        # two end-stop widths inside the geometric limits: the smooth end stops act there
+        margin = 2.0 * c.variator.ratio_stop_width
+        low = np.maximum(i_min + margin, c.engine.idle_speed / w)
+        high = np.minimum(i_max - margin,
+                          s.max_engine_speed_fraction * c.engine.max_speed / w)
         return np.minimum(low, high), high
 
     def step(self, t: float, y: np.ndarray, preview: Any) -> np.ndarray:
@@ -333,16 +338,19 @@ class RatioNMPC:
             self.counters["failures"] += 1
             self.mpc.reset()
             self._plan_age += 1
-            if self._plan is not None and self._plan_age < N:
+            # the safe law: on a cycle the baseline's requests, else the safety-factor law
+            safe = (np.array([meas["primary_pressure_request"],
+                              meas["secondary_pressure_request"]]) if self.cycle
+                    else fallback_pressures(c, meas["ratio"], meas["primary_speed"], w_s,
+                                            torque))
+            # the shifted plan, unless it clamps the secondary less than the safe law does
+            # (the plan does not know a torque that rose since it was made)
+            if (self._plan is not None and self._plan_age < N
+                    and self._plan[1, self._plan_age] >= safe[1]):
                 u, mode = self._plan[:, self._plan_age], 1
                 self.counters["shifted_plan"] += 1
-            elif self.cycle:  # on a cycle the baseline's requests are the safe law
-                u, mode = np.array([meas["primary_pressure_request"],
-                                    meas["secondary_pressure_request"]]), 2
-                self.counters["fallback_law"] += 1
             else:
-                u = fallback_pressures(c, meas["ratio"], meas["primary_speed"], w_s, torque)
-                mode = 2
+                u, mode = safe, 2
                 self.counters["fallback_law"] += 1
         u = np.clip(u, 0.0, c.hydraulics.max_pressure)
         self._u_prev = u.copy()

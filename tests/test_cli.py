@@ -273,13 +273,14 @@ def test_cycle_controller_flag_rejects_unknown_names(capsys):
         main(["cycle", "nedc", "--controller", "mpc"])
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert "--controller" in err and "'pi', 'fuzzy', 'lqr'" in err
+    assert "--controller" in err and "'pi', 'fuzzy', 'lqr', 'nmpc'" in err
 
 
 def test_the_controller_registry_is_one_entry_per_name():
     from controllers.registry import CYCLE_CONTROLLERS, cycle_controller
 
-    assert list(CYCLE_CONTROLLERS) == ["pi", "fuzzy", "lqr"]
+    assert list(CYCLE_CONTROLLERS) == ["pi", "fuzzy", "lqr", "nmpc"]
     assert all(c.name == n for n, c in CYCLE_CONTROLLERS.items())
+    assert cycle_controller("nmpc").name == "nmpc"
     with pytest.raises(ValueError, match="must be one of"):
-        cycle_controller("nmpc")
+        cycle_controller("mpc")
