@@ -245,6 +245,9 @@ class DoMPCStep:
         """Forget the warm start: the next solve starts from do-mpc's initial guess (every
         stage at the start state and the previous control, multipliers not passed)."""
         self._cold = True
+        if not hasattr(self, "statuses"):
+            #: Ipopt return statuses of every solve (counts), kept across resets
+            self.statuses: dict[str, int] = {}
 
     def solve(self, x0: np.ndarray, u_prev: np.ndarray, previews: Mapping[str, Any],
               references: Mapping[str, Any], params: np.ndarray | None = None) -> MPCSolution:
@@ -290,6 +293,7 @@ class DoMPCStep:
         wall = time.perf_counter() - t0
         stats = mpc.solver_stats
         status = str(stats.get("return_status", ""))
+        self.statuses[status] = self.statuses.get(status, 0) + 1
         success = bool(stats.get("success", False)) or status in (
             "Solve_Succeeded", "Solved_To_Acceptable_Level")
         sol = mpc.opt_x_num_unscaled
@@ -358,6 +362,7 @@ def _closed_loop(horizon: int, dt: float, t_end: float, hessian: str) -> dict:
             "steps": int(ctrl.counters["steps"]), "failures": int(ctrl.counters["failures"]),
             "shifted_plan": int(ctrl.counters["shifted_plan"]),
             "fallback_law": int(ctrl.counters["fallback_law"]),
+            "statuses": dict(ctrl.mpc.statuses),
             "ratio_iae": kpis["ratio_iae"],
             "samples_above_capacity": kpis["samples_above_capacity"],
             "max_torque_ratio": kpis["max_torque_ratio"],
@@ -387,7 +392,8 @@ def do_mpc_row(horizon: int, dt: float, t_end: float, *,
         ``median_ms``, ``p99_ms`` (wall time of ``make_step`` per closed-loop sample),
         ``controller_median_ms``, ``controller_p99_ms`` (the whole controller step, as the
         other rows of ``bench_nmpc``), ``median_iterations``, ``max_iterations``,
-        ``failures`` (Ipopt not successful), ``shifted_plan``, ``fallback_law``, ``steps``,
+        ``failures`` (Ipopt not successful), ``statuses`` (Ipopt return statuses, counts),
+        ``shifted_plan``, ``fallback_law``, ``steps``,
         ``build_s`` (do-mpc setup), ``run_wall_s``, ``ratio_iae``,
         ``samples_above_capacity``, ``max_torque_ratio``, ``notes`` (every difference from
         our OCP).
