@@ -268,6 +268,23 @@ def test_cycle_controller_flag_runs_the_named_ratio_law(tmp_path, capsys):
                                                                 rel=1e-3)
 
 
+def test_cycle_controller_flag_runs_the_nmpc_with_its_solver_figures(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+
+    trace = tmp_path / "short.csv"
+    trace.write_text("time_s,speed_kmh\n0,0\n3,0\n12,40\n20,40\n")
+    out = tmp_path / "nmpc"
+    assert main(["cycle", str(trace), "--controller", "nmpc", "--out", str(out), "--json",
+                 "--quiet"]) == 0
+    kpis = json.loads(capsys.readouterr().out)
+    plt.close("all")
+    assert kpis["controller"] == "nmpc"
+    assert (out / "short_torque_converter_nmpc.csv").exists()
+    assert kpis["time_above_capacity_s"] == 0.0
+    # the sampled controller's timing reaches the KPI table (solves were made above 12 km/h)
+    assert kpis["controller_time_median_s"] >= 0.0 and "controller_failures" in kpis
+
+
 def test_cycle_controller_flag_rejects_unknown_names(capsys):
     with pytest.raises(SystemExit) as info:
         main(["cycle", "nedc", "--controller", "mpc"])
