@@ -11,7 +11,8 @@ HPIPM as listed) and fatrop (``--quick``: N = 30, dt = 10 ms only); ``--jit`` ad
 NLP's Functions compiled by the system C compiler (CasADi ``jit``, -O1).  The do-mpc column is
 filled by ``benchmarks/_do_mpc_ratio.py`` when do-mpc is installed (``pip install
 ".[bench]"``).  A configuration that cannot be built or run is reported with its error.
-``headline``: the N = 30, dt = 10 ms figures (keys named by issue 11).
+``headline``: the N = 30, dt = 10 ms figures (keys named by issue 11; the RTI figures are those
+of the fastest QP solver whose RTI holds the belt, ``rti_qpsol``).
 """
 
 from __future__ import annotations
@@ -106,9 +107,14 @@ def main(argv: list[str] | None = None) -> int:
                 return row
         return {}
 
-    ipopt, rti = pick("ipopt"), pick("sqp_rti", "qrqp")
+    ipopt = pick("ipopt")
+    # the RTI headline: the fastest QP solver whose RTI holds the belt (no sample above capacity)
+    holding = [pick("sqp_rti", q) for q in ("qrqp", "osqp")]
+    holding = [r for r in holding if r and r["samples_above_capacity"] == 0]
+    rti = min(holding, key=lambda r: r["median_ms"]) if holding else {}
     headline = {"ipopt_median_ms": ipopt.get("median_ms"), "ipopt_p99_ms": ipopt.get("p99_ms"),
                 "rti_median_ms": rti.get("median_ms"), "rti_p99_ms": rti.get("p99_ms"),
+                "rti_qpsol": rti.get("qpsol"),
                 "do_mpc_median_ms": (do_mpc or {}).get("median_ms"),
                 "speedup_vs_do_mpc": (do_mpc["median_ms"] / ipopt["median_ms"]
                                       if do_mpc and "median_ms" in do_mpc and ipopt else None)}
