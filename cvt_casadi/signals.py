@@ -125,8 +125,8 @@ _TABLE: tuple[tuple, ...] = (
     ("damper_loss", "W", 1e2, "damper dissipation"),
     ("damper_spring_power", "W", 1e3, "power into the damper springs (stored-energy rate)"),
     # -- hydraulics (seed 004) ----------------------------------------------------------------
-    ("primary_pressure", "Pa", 1e6, "primary cylinder pressure"),
-    ("secondary_pressure", "Pa", 1e6, "secondary cylinder pressure"),
+    ("primary_pressure", "Pa", 1e6, "primary cylinder pressure", _NONNEG),
+    ("secondary_pressure", "Pa", 1e6, "secondary cylinder pressure", _NONNEG),
     ("primary_pressure_command", "Pa", 1e6, "ratio control valve command (saturated by the valve)"),
     ("secondary_pressure_command", "Pa", 1e6,
      "clamping-force control valve command (saturated by the valve)"),

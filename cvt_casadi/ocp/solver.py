@@ -268,11 +268,17 @@ class MPCStep:
         success = bool(stats.get("success", False)) or status in (
             "Solve_Succeeded", "Solved_To_Acceptable_Level")
         if self.solver_name == "sqp_rti":  # one iteration by design: success = a QP solved
-            success = np.all(np.isfinite(w)) and status != "Search_Direction_Becomes_Too_Small"
-            success = bool(success) and "fail" not in status.lower()
+            success = bool(np.all(np.isfinite(w))) and int(stats.get("iter_count", 0)) >= 1 \
+                and status not in ("Non_Regular_Sensitivities",
+                                   "Search_Direction_Becomes_Too_Small")
         finite = np.all(np.isfinite(w))
-        if finite:
-            self._warm = (w[self._w_shift], lam_g[self._g_shift], lam_x[self._w_shift])
+        if finite and (success or self.solver_name != "sqp_rti"):
+            # the shifted solution, kept inside the bounds (an RTI iterate from a failed QP is
+            # not kept: it would carry the failure into the next sample)
+            shifted = np.clip(w[self._w_shift], nlp.lbx, nlp.ubx)
+            self._warm = (shifted, lam_g[self._g_shift], lam_x[self._w_shift])
+        elif self.solver_name == "sqp_rti":
+            self._warm = None
         x_plan, u_plan = nlp.unpack(w) if finite else (np.full((nlp.nx, nlp.ocp.horizon + 1),
                                                                np.nan),
                                                        np.full((nlp.nc, nlp.ocp.horizon),
