@@ -24,8 +24,9 @@ references are clipped to the ratio range that the ratio limits and the engine-s
 allow at the measured speed.
 
 Robustness: a failed or timed-out solve (not ``Solve_Succeeded`` / ``Solved_To_Acceptable_Level``)
-applies the next control of the last successful plan (shifted) unless it clamps the secondary
-less than the safe law does, and after ``horizon`` failures in a row the safe law
+applies the next control of the last successful plan (shifted; where it clamps the secondary
+less than the safe law does, both forces are raised by one factor, keeping the force ratio), and
+after ``horizon`` failures in a row the safe law
 (:func:`fallback_pressures`: the 1.3 safety-factor clamping of :mod:`controllers.clamping` and
 the ratio-holding primary force ``kappa F_s``; on a drive cycle the baseline controller's
 requests); every failure and fallback is counted in :attr:`RatioNMPC.counters` and reported
@@ -343,11 +344,12 @@ class RatioNMPC:
                               meas["secondary_pressure_request"]]) if self.cycle
                     else fallback_pressures(c, meas["ratio"], meas["primary_speed"], w_s,
                                             torque))
-            # the shifted plan, unless it clamps the secondary less than the safe law does
-            # (the plan does not know a torque that rose since it was made)
-            if (self._plan is not None and self._plan_age < N
-                    and self._plan[1, self._plan_age] >= safe[1]):
-                u, mode = self._plan[:, self._plan_age], 1
+            # the shifted plan; where it clamps the secondary less than the safe law (the plan
+            # does not know a torque that rose since it was made) both of its forces are raised
+            # by the same factor, so the force ratio and with it the shift are kept
+            if self._plan is not None and self._plan_age < N:
+                u = self._raised_to(self._plan[:, self._plan_age], safe[1], meas)
+                mode = 1
                 self.counters["shifted_plan"] += 1
             else:
                 u, mode = safe, 2
@@ -360,6 +362,26 @@ class RatioNMPC:
                            "success": float(sol.success), "fallback": float(mode),
                            "reference_clipped": float(self._clipped)}
         return u
+
+    def _raised_to(self, u: np.ndarray, safe_secondary: float, meas: Mapping[str, float]
+                   ) -> np.ndarray:
+        """Pressures ``u`` with both clamping forces scaled up so the secondary's reaches the
+        safe law's (the force ratio kept); unchanged where the plan clamps enough."""
+        if u[1] >= safe_secondary:
+            return u
+        h = self.params.hydraulics
+        w_p, w_s = meas["primary_speed"], meas["secondary_speed"]
+        f_p = hyd.clamping_force(u[0], h.primary_piston_area, h.primary_centrifugal_coefficient,
+                                 w_p, 0.0)
+        f_s = hyd.clamping_force(u[1], h.secondary_piston_area,
+                                 h.secondary_centrifugal_coefficient, w_s, h.secondary_spring_force)
+        f_s_safe = hyd.clamping_force(safe_secondary, h.secondary_piston_area,
+                                      h.secondary_centrifugal_coefficient, w_s,
+                                      h.secondary_spring_force)
+        scale = f_s_safe / max(f_s, 1.0)
+        p_p = hyd.pressure_for_force(scale * f_p, h.primary_piston_area,
+                                     h.primary_centrifugal_coefficient, w_p, 0.0)
+        return np.clip([p_p, safe_secondary], 0.0, h.max_pressure)
 
     def _baseline(self, meas: Mapping[str, float]) -> np.ndarray:
         """Outside the NMPC's region (cycle: launch, standstill): the baseline's requests."""
