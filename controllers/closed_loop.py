@@ -24,6 +24,7 @@ from cvt_casadi.components.operating_line import ool_speed_function
 from cvt_casadi.model import Model, compose
 from cvt_casadi.parameters import Parameters, quantity
 from cvt_casadi.powertrain import Powertrain
+from cvt_casadi.prediction import upstream_inertia
 from cvt_casadi.results import SimResult
 from cvt_casadi.simulate import TimeSeries, simulate
 from cvt_casadi.units import RPM
@@ -154,14 +155,11 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
         engaged = add_lockup_logic(b, sr, v, s.lockup)
         b.output("lockup_request", engaged, "-")
         multiplication = tr + engaged * (1.0 - tr)
-        upstream_inertia = (vpar.primary_inertia + c.torque_converter.turbine_inertia
-                            + engaged * (eng.inertia + c.torque_converter.impeller_inertia))
     else:
         engaged = smooth_step(w_e - s.engine.launch_speed, s.engine.launch_width / 4.0)
         b.output("clutch_request", engaged, "-")
         multiplication = 1.0
-        upstream_inertia = vpar.primary_inertia + engaged * (eng.inertia
-                                                             + c.clutch.disc_inertia)
+    inertia_up = upstream_inertia(c, launch, engaged)
 
     # engine torque demand -> throttle (inverse torque map), idle governor
     i0, r_w = c.driveline.final_drive_ratio, c.vehicle.wheel_radius
@@ -201,7 +199,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     # acceleration
     shift_estimate = var.shift_rate(ratio, w_p, f_p, f_s, tau_est, vpar)
     dw_p = shift_estimate * w_s + ratio * a_ref * i0 / r_w
-    t_clamp = clamping_torque(t_prim, upstream_inertia, dw_p, s.clamping)
+    t_clamp = clamping_torque(t_prim, inertia_up, dw_p, s.clamping)
     b.output("clamping_torque_estimate", t_clamp, "N m", nominal=100.0)
 
     # primary floor: its own capacity requirement, never below the centrifugal force

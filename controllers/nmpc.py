@@ -314,7 +314,7 @@ class RatioNMPC:
                                      x0[self.model.index("secondary_pressure")]])
             self._pending = [self._u_prev.copy() for _ in range(s.delay_steps)]
         p = self.model.vector("parameter",
-                              {"upstream_inertia": upstream_inertia(c, s.launch, engaged),
+                              {"upstream_inertia": upstream_inertia(c, s.launch, float(engaged)),
                                "shift_rate_lag": s.shift_rate_lag})
         # actuator delay: the commands already sent act before this one does; predict the
         # state at the time it takes effect with the prediction model's own step

@@ -98,7 +98,7 @@ def ratio_step_kpis(res: SimResult, *, preview: float = 0.0) -> dict[str, float]
     dt = float(res.t[1] - res.t[0])
     steps = metrics.step_metrics(res, band=0.05, preview=preview)
     whole = metrics.run_metrics(res)
-    cmds = [n for n in ("primary_pressure_command", "secondary_pressure_command")]
+    cmds = ("primary_pressure_command", "secondary_pressure_command")
     effort = float(np.mean([np.mean(np.abs(res[n])) for n in cmds]))
     rate = float(max(np.max(np.abs(np.diff(res[n]))) / dt for n in cmds))
     out = {"ratio_iae": whole["iae"], "ratio_rms": whole["rms"],

@@ -83,21 +83,23 @@ class Powertrain:
                              f"[{i_min:.4g}, {i_max:.4g}]")
         self.params, self.launch, self.road = params, launch, road
         self.symbolic = tuple(symbolic)
-        self.model = _build(params, launch, initial_speed, ratio, _split_symbolic(symbolic),
+        self.model = _build(params, launch, initial_speed, ratio, split_symbolic(symbolic),
                             road)
 
     def __repr__(self) -> str:
         return f"Powertrain(launch={self.launch!r}, {self.model!r})"
 
 
-def _split_symbolic(symbolic: tuple[str, ...]) -> dict[str, list[str]]:
-    """``("vehicle.mass", ...)`` -> ``{"vehicle": ["mass"], ...}``, names checked."""
-    fields: dict[str, list[str]] = {name: [] for name in PARAMETER_SETS}
+def split_symbolic(symbolic: tuple[str, ...],
+                   sets: tuple[str, ...] = PARAMETER_SETS) -> dict[str, list[str]]:
+    """``("vehicle.mass", ...)`` -> ``{"vehicle": ["mass"], ...}`` over ``sets``, names checked
+    (the ``symbolic=`` argument of the Powertrain and of its sub-assemblies)."""
+    fields: dict[str, list[str]] = {name: [] for name in sets}
     for item in symbolic:
         set_name, _, field = str(item).partition(".")
         if set_name not in fields or not field:
             raise ValueError(f"symbolic parameter {item!r} is not allowed: write "
-                             f"'<set>.<field>' with a set in {list(PARAMETER_SETS)}")
+                             f"'<set>.<field>' with a set in {list(sets)}")
         fields[set_name].append(field)
     return fields
 

@@ -20,6 +20,8 @@ What the reduction assumes (each is an exogenous input an NMPC previews or holds
 
 from __future__ import annotations
 
+from typing import Any
+
 from . import signals
 from .components import driveline, hydraulics
 from .components import variator as var
@@ -31,9 +33,10 @@ PREDICTION_PARAMETER_SETS = ("variator", "hydraulics", "driveline", "driveline_l
 
 
 def upstream_inertia(params: PassengerCar, launch: str = "torque_converter",
-                     engaged: bool = True) -> float:
-    """Inertia turning with the primary shaft [kg m^2] (converter locked / clutch engaged, or
-    not): primary pulley + turbine (+ impeller + engine), or pulley + disc (+ engine)."""
+                     engaged: Any = 1.0) -> Any:
+    """Inertia turning with the primary shaft [kg m^2]: primary pulley + turbine, plus
+    ``engaged`` (0 open ... 1 locked; a number or an expression) times impeller + engine; with
+    the dry clutch pulley + ``engaged`` times (engine + disc)."""
     c = params
     if launch == "torque_converter":
         base = c.variator.primary_inertia + c.torque_converter.turbine_inertia
@@ -43,7 +46,7 @@ def upstream_inertia(params: PassengerCar, launch: str = "torque_converter",
     else:
         raise ValueError(f"launch = {launch!r} is not allowed: must be 'torque_converter' or "
                          "'dry_clutch'")
-    return float(base + (coupled if engaged else 0.0))
+    return base + engaged * coupled
 
 
 def ratio_prediction_model(params: PassengerCar, *, launch: str = "torque_converter",
@@ -85,13 +88,9 @@ def ratio_prediction_model(params: PassengerCar, *, launch: str = "torque_conver
         capacities at both pulleys, ``traction_usage``, ``shift_rate``, ``pump_power``,
         ``variator_torque_loss``, ...).
     """
-    fields: dict[str, list[str]] = {n: [] for n in PREDICTION_PARAMETER_SETS}
-    for item in symbolic:
-        set_name, _, field = str(item).partition(".")
-        if set_name not in fields or not field:
-            raise ValueError(f"symbolic parameter {item!r} is not allowed: write "
-                             f"'<set>.<field>' with a set in {list(PREDICTION_PARAMETER_SETS)}")
-        fields[set_name].append(field)
+    from .powertrain import split_symbolic
+
+    fields = split_symbolic(tuple(symbolic), PREDICTION_PARAMETER_SETS)
     asm = signals.assembly(name)
     p = {n: asm.parameters(getattr(params, n), fields[n], prefix=f"{n}.")
          for n in PREDICTION_PARAMETER_SETS}

@@ -435,9 +435,7 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
             tic = _time.perf_counter()
             try:
                 reached = sim.step(dt, step_inputs)
-            except SimulationInterrupted:
-                _raise_interrupt(plant, t, k, x, partial(k))
-            except KeyboardInterrupt:
+            except (SimulationInterrupted, KeyboardInterrupt):
                 _raise_interrupt(plant, t, k, x, partial(k))
             except SimulationError as err:
                 raise SimulationError(

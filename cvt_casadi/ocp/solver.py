@@ -205,8 +205,8 @@ class MPCStep:
         warm = cs.MX.sym("warm", nlp.n_w + nlp.n_g + nlp.n_w)
         sol = self.solver(x0=warm[:nlp.n_w], lam_g0=warm[nlp.n_w:nlp.n_w + nlp.n_g],
                           lam_x0=warm[nlp.n_w + nlp.n_g:],
-                          p=cs.vertcat(x0, u_prev, preview, p), lbx=self._lbx(x0, u_prev),
-                          ubx=self._ubx(x0, u_prev), lbg=nlp.lbg, ubg=nlp.ubg)
+                          p=cs.vertcat(x0, u_prev, preview, p), lbx=nlp.lbx,
+                          ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         w = sol["x"]
         stage = nlp.stage_x + nlp.stage_u
         u0 = w[nlp.stage_x:nlp.stage_x + nlp.nc] * nlp.c_nom
@@ -219,12 +219,6 @@ class MPCStep:
                            [u0, xs, us, warm_next],
                            ["x0", "u_prev", "preview", "p", "warm"],
                            ["u0", "x_plan", "u_plan", "warm_next"])
-
-    def _lbx(self, x0: Any, u_prev: Any) -> Any:
-        return self.nlp.lbx
-
-    def _ubx(self, x0: Any, u_prev: Any) -> Any:
-        return self.nlp.ubx
 
     # -- numeric use ------------------------------------------------------------------------
     def reset(self) -> None:
