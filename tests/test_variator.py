@@ -10,7 +10,7 @@ from conftest import loaded_variator
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cvt_casadi import ModelBuilder, TimeSeries, compose, simulate
+from cvt_casadi import ModelBuilder, TimeSeries, compose, presets, simulate
 from cvt_casadi.components import variator as var
 from cvt_casadi.components.variator import variator_model
 
@@ -195,3 +195,16 @@ def test_clamping_law_gives_the_safety_factor(car_variator_params):
 def test_initial_ratio_outside_range_is_rejected(car_variator_params):
     with pytest.raises(ValueError, match="initial_ratio"):
         variator_model(car_variator_params, initial_ratio=3.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(ratio=st.floats(0.45, 2.4), fraction=st.floats(-0.95, 0.95))
+def test_micro_slip_inverts_the_traction_curve_on_the_rising_branch(ratio, fraction):
+    """``traction_coefficient(micro_slip(lambda)) = lambda`` for |lambda| < the peak, and the
+    slip lies inside the peak slip (the rising branch)."""
+    p = presets.passenger_car().variator
+    peak, peak_slip = var.traction_peak(ratio, p)
+    lam = fraction * peak
+    nu = var.micro_slip(lam, ratio, p)
+    assert abs(nu) < peak_slip
+    assert var.traction_coefficient(nu, ratio, p) == pytest.approx(lam, rel=1e-9, abs=1e-12)

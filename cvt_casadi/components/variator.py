@@ -92,6 +92,25 @@ def traction_coefficient(slip: Any, ratio: Any, params: VariatorParams) -> Any:
     return peak * m.sin(shape * m.atan(stiffness * slip))
 
 
+def micro_slip(traction: Any, ratio: Any, params: VariatorParams,
+               usage_limit: float = 0.999) -> Any:
+    """Slip on the micro-slip branch that gives ``traction``: inverse of
+    :func:`traction_coefficient` [-].
+
+    ``nu = tan(asin(lambda / D) / C) / B`` (same ``D``, ``C``, ``B`` as the magic formula).
+    ``lambda / D`` is clamped to ``+-usage_limit`` first, so the result stays finite at and
+    beyond the peak, where the rising branch ends (there it returns about the peak slip and no
+    longer inverts the curve: a caller must keep ``|lambda| < D``, e.g. by a traction
+    margin); inside it is the exact inverse.
+    """
+    shape = params.traction_shape
+    m = backend(traction, ratio, shape)
+    peak, peak_slip = traction_peak(ratio, params)
+    stiffness = m.tan(math.pi / (2.0 * shape)) / peak_slip
+    usage = m.fmin(m.fmax(traction / peak, -usage_limit), usage_limit)
+    return m.tan(m.asin(usage) / shape) / stiffness
+
+
 def belt_torque(traction: Any, secondary_force: Any, primary_radius: Any,
                 params: VariatorParams) -> Any:
     """Belt torque on the primary pulley ``T_p = 2 lambda F_s R_p / cos(beta)`` [N m].
@@ -479,7 +498,9 @@ def add_quasi_static_variator(asm: Assembly, p: Any, *, input_torque: Any,
     torque balance (:func:`quasi_static_belt_torque`) with ``input_torque`` [N m] the torque
     the launch device delivers to the primary shaft, ``upstream_inertia`` [kg m^2] and the
     secondary acceleration [rad/s^2]; the shift law, capacities, torque ratios and losses are
-    the dynamic variator's formulas, published under the same names (no slip outputs).  The
+    the dynamic variator's formulas, published under the same names; the slip outputs
+    (``variator_slip``, ``slip_margin``, ``variator_slip_loss = T_p w_p nu``) take the slip
+    on the micro-slip branch that the belt torque needs (:func:`micro_slip`).  The
     state ``inertia_shift_rate`` [1/s] follows the shift rate with the time constant
     ``shift_rate_lag`` [s]: ``d r / dt = (di/dt - r) / shift_rate_lag`` (see
     :func:`quasi_static_belt_torque` for why the inertia torque cannot take ``di/dt`` itself).
@@ -496,6 +517,11 @@ def add_quasi_static_variator(asm: Assembly, p: Any, *, input_torque: Any,
     asm.ode("inertia_shift_rate", (rate - lagged) / shift_rate_lag)
     # the secondary's share reaches the wheel (the primary's balance is inside T_p)
     asm.torque(secondary, ratio * t_p - losses[1])
+    # the slip the traction curve needs (micro-slip branch) and the power it dissipates
+    nu = micro_slip(lam, ratio, p)
+    asm.output("variator_slip", nu)
+    asm.output("slip_margin", slip_margin(nu, ratio, p))
+    asm.output("variator_slip_loss", t_p * w_p * nu)
     _publish_belt(asm, p, ratio, w_p, w_s, f_p, f_s, r_p, r_s, lam, t_p, taus, rate, losses)
 
 
