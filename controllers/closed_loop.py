@@ -13,6 +13,7 @@ import dataclasses
 import math
 from typing import Any
 
+import casadi as cs
 import numpy as np
 
 from cvt_casadi import cycles as cycle_data
@@ -22,7 +23,7 @@ from cvt_casadi.components import engine, hydraulics, torque_converter
 from cvt_casadi.components import variator as var
 from cvt_casadi.components.operating_line import ool_speed_function
 from cvt_casadi.model import Model, compose
-from cvt_casadi.parameters import Parameters, quantity
+from cvt_casadi.parameters import Parameters, choice, quantity
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.prediction import upstream_inertia
 from cvt_casadi.results import SimResult
@@ -38,6 +39,7 @@ from .clamping import (
 from .driver import DriverGains, force_demand
 from .fuzzy import FuzzyRatioSettings
 from .lockup import LockupSettings, add_lockup_logic
+from .optimal_clamping import OptimalClampingSettings
 from .pi import (
     RatioPIGains,
     equilibrium_force,
@@ -68,6 +70,56 @@ class EngineControlSettings(Parameters):
 
 
 RATIO_LAWS = ("pi", "fuzzy", "lqr")
+#: clamping strategies: the safety factor (:mod:`controllers.clamping`), the minimal-loss
+#: map (:mod:`controllers.clamping_map`) with the inertia-torque feedforward and the slip
+#: feedback, or a secondary force schedule given as the input ``secondary_force_schedule``
+#: (e.g. a cycle OCP's trajectory, :mod:`controllers.clamping_ocp`)
+CLAMPING_STRATEGIES = ("safety_factor", "optimal", "schedule")
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimalClampingLoop(Parameters):
+    """The causal minimal-loss clamping of the closed loop (``clamping_strategy="optimal"``).
+
+    Secondary force: the map's force at the torque the launch device delivers and at the
+    belt torque (:func:`_lean_torque_estimates`), the larger of the two, plus a slip feedback
+    ``gain * F_map * max(0, tau_slip - threshold)`` with ``tau_slip`` the torque ratio the
+    measured slip means on the traction curve (the larger of both pulleys'), so an unmodelled
+    torque that drives the belt towards the traction peak raises the clamping.  The primary
+    floor is the margin's capacity requirement plus ``primary_reserve``.
+    """
+
+    slip_feedback_gain: float = quantity("-", low=0.0, low_inclusive=True, default=4.0,
+                                         description="relative secondary force per unit "
+                                                     "torque ratio above the threshold")
+    slip_feedback_threshold: float = quantity("-", low=0.0, high=2.0, default=0.95,
+                                              description="torque ratio from the measured "
+                                                          "slip where the feedback starts")
+    primary_reserve: float = quantity("N", low=0.0, low_inclusive=True, default=0.0,
+                                      description="primary force above its margin "
+                                                  "requirement")
+    max_shift_rate: float = quantity("1/s", low=0.0, default=1.5,
+                                     description="bound of the intended shift rate of the "
+                                                 "inertia-torque feedforward")
+    derivative_filter_time: float = quantity("s", low=0.0, default=0.02,
+                                             description="filter of the measured speeds' "
+                                                         "derivatives")
+    shift_rate_source: str = choice(("intended", "model"), default="model",
+                                    description="shift rate of the inertia feedforward: the "
+                                                "ratio loop's intended rate, or the shift "
+                                                "law at the measured forces (low-passed)")
+    shift_rate_filter_time: float = quantity("s", low=0.0, default=0.05,
+                                             description="low-pass of the model shift rate")
+    hold_rise_time: float = quantity("s", low=0.0, default=0.005,
+                                     description="peak-hold of the requests: rise")
+    hold_release_time: float = quantity("s", low=0.0, default=0.5,
+                                        description="peak-hold of the requests: release")
+    engagement_slip: float = quantity("rad/s", low=0.0, default=2.0,
+                                      description="launch-device slip above which an "
+                                                  "engaging device counts as engaging")
+    engagement_safety_share: float = quantity(
+        "-", low=0.0, high=2.0, low_inclusive=True, default=1.25,
+        description="share of the safety-factor law kept while the launch device engages")
 
 #: plant signals the baseline controller reads (as inputs ``measured_<name>``)
 MEASURED = ("vehicle_speed", "engine_speed", "primary_speed", "secondary_speed", "ratio",
@@ -96,11 +148,22 @@ class BaselineSettings:
     fuzzy_force_span: float = 6e3  #: N: primary-force span of the fuzzy output
     fuzzy_rate_filter: float = 0.05  #: s: time constant of the error-rate filter
     lqr_schedule: tuple[float, ...] = (0.5, 0.8, 1.2, 1.7, 2.3)  #: design ratios
+    #: one of :data:`CLAMPING_STRATEGIES`
+    clamping_strategy: str = "safety_factor"
+    #: margin of the minimal-loss map ("optimal") and of the primary floor ("optimal",
+    #: "schedule")
+    optimal_clamping: OptimalClampingSettings = dataclasses.field(
+        default_factory=OptimalClampingSettings)
+    optimal_loop: OptimalClampingLoop = dataclasses.field(default_factory=OptimalClampingLoop)
 
     def __post_init__(self) -> None:
         if self.ratio_law not in RATIO_LAWS:
             raise ValueError(f"BaselineSettings.ratio_law = {self.ratio_law!r} is not allowed: "
                              f"must be one of {list(RATIO_LAWS)}")
+        if self.clamping_strategy not in CLAMPING_STRATEGIES:
+            raise ValueError(f"BaselineSettings.clamping_strategy = "
+                             f"{self.clamping_strategy!r} is not allowed: must be one of "
+                             f"{list(CLAMPING_STRATEGIES)}")
 
 
 def _lqr_ratio_gains(variator: Any, schedule: tuple[float, ...]) -> tuple:
@@ -199,13 +262,45 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     # acceleration
     shift_estimate = var.shift_rate(ratio, w_p, f_p, f_s, tau_est, vpar)
     dw_p = shift_estimate * w_s + ratio * a_ref * i0 / r_w
-    t_clamp = clamping_torque(t_prim, inertia_up, dw_p, s.clamping)
+    t_safe = clamping_torque(t_prim, inertia_up, dw_p, s.clamping)
+    t_clamp, engaging = t_safe, 0.0
+    if s.clamping_strategy != "safety_factor":  # engine-shaft balance, measured speeds
+        lean_torques = _lean_torque_estimates(
+            b, c, launch, s, meas, multiplication, i_target - ratio, shift_estimate,
+            engine.steady_torque(throttle, w_e, eng))
+        width = s.clamping.torque_width
+        t_clamp = smooth_abs(lean_torques[0], width)
+        for other in lean_torques[1:]:
+            t_clamp = smooth_max(t_clamp, smooth_abs(other, width), width)
+    if s.clamping_strategy == "optimal":
+        # while the lock-up or the clutch engages (its command between 2e-4 and 98 % and
+        # slipping) the torque can swing faster than the valve (40 ms) and the estimate
+        # (20 ms) follow: keep a share of the safety-factor law there, held for the release
+        # time after the lock-in.  2e-4: the dry clutch's command is about to rise (the
+        # engine within about 17 rad/s of the launch speed; at idle it is 1e-7), so the
+        # forces are up before the clutch grips
+        slipping = smooth_step(smooth_abs(w_e - w_p, 0.1) - s.optimal_loop.engagement_slip,
+                               0.25 * s.optimal_loop.engagement_slip)
+        engaging = _peak_hold(b, "launch_engaging", s.optimal_loop.engagement_safety_share
+                              * smooth_step(engaged - 2e-4, 1e-4)
+                              * smooth_step(0.98 - engaged, 0.005) * slipping,
+                              "-", 1.0, s.optimal_loop)
+    if s.clamping_strategy == "optimal":
+        t_clamp = _peak_hold(b, "clamping_torque_held", t_clamp, "N m", 100.0, s.optimal_loop)
     b.output("clamping_torque_estimate", t_clamp, "N m", nominal=100.0)
 
     # primary floor: its own capacity requirement, never below the centrifugal force
     f_p_centrifugal = hydraulics.clamping_force(0.0, hyd.primary_piston_area,
                                                 hyd.primary_centrifugal_coefficient, w_p, 0.0)
-    f_p_floor = primary_force_floor(t_clamp, r_p, vpar, s.clamping, f_p_centrifugal)
+    floor_law = s.clamping
+    if s.clamping_strategy != "safety_factor":  # the margin's requirement, no floors
+        floor_law = dataclasses.replace(
+            s.clamping, safety_factor=s.optimal_clamping.margin, min_force=0.0,
+            primary_min_force=s.optimal_loop.primary_reserve)
+    f_p_floor = primary_force_floor(t_clamp, r_p, vpar, floor_law, f_p_centrifugal)
+    if s.clamping_strategy == "optimal":
+        f_p_floor = smooth_max(f_p_floor, engaging * primary_force_floor(
+            t_safe, r_p, vpar, s.clamping, f_p_centrifugal), 200.0)
     error = i_target - ratio
     if s.ratio_law == "fuzzy":
         from .fuzzy import fuzzy_function
@@ -222,8 +317,6 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
                 secondary_force=f_s, torque_ratio=tau_est)
             f_p_cmd = primary_force_command(i_target, ratio, r_int, f_eq, k_force, s.ratio)
         else:  # lqr: LQR ratio and integral gains, scheduled over ratio and primary speed
-            import casadi as cs
-
             k_r, k_i, w_design = _lqr_ratio_gains(vpar, s.lqr_schedule)
             grid = [list(s.lqr_schedule)]
             scale = cs.interpolant("w_design", "linear", grid, w_design)(ratio) / smooth_abs(
@@ -255,7 +348,16 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     # downshift assist: where the ratio loop asks for less primary force than the floor,
     # raise the secondary force so that kappa F_s - F_p keeps the requested imbalance
     f_s_shift = (f_p_floor + (f_eq - f_p_cmd)) / kappa
-    f_s_safe = secondary_force_command(t_clamp, r_p, vpar, s.clamping, kappa)
+    if s.clamping_strategy == "safety_factor":
+        f_s_safe = secondary_force_command(t_clamp, r_p, vpar, s.clamping, kappa)
+    elif s.clamping_strategy == "optimal":
+        f_s_safe = smooth_max(_peak_hold(
+            b, "secondary_force_held",
+            _optimal_secondary_force(powertrain, s, *lean_torques, ratio, w_p, w_s, f_p, f_s),
+            "N", 1e4, s.optimal_loop),
+            engaging * secondary_force_command(t_safe, r_p, vpar, s.clamping, kappa), 200.0)
+    else:
+        f_s_safe = b.input("secondary_force_schedule", default=1e4)
     f_s_cmd = smooth_max(f_s_safe, f_s_shift, 200.0)
     b.output("secondary_force_request", f_s_cmd, "N", nominal=1e4)
     b.output("secondary_pressure_request",
@@ -263,6 +365,95 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
                                            hyd.secondary_centrifugal_coefficient, w_s,
                                            hyd.secondary_spring_force), "Pa", nominal=1e6)
     return b.build()
+
+
+def _lean_torque_estimates(b: Any, c: Any, launch: str, s: BaselineSettings,
+                           meas: dict[str, Any], multiplication: Any, ratio_error: Any,
+                           shift_estimate: Any, heading_torque: Any) -> tuple[Any, Any, Any]:
+    """Torque the launch device delivers to the primary and the belt torque [N m] (signed)
+    for the lean strategies (``clamping_strategy`` "optimal" and "schedule").
+
+    Engine-shaft balance: the launch device receives ``T_e - T_pump - J_e dw_e/dt``
+    (``J_e``: engine and impeller, or engine and clutch disc,
+    :func:`~cvt_casadi.prediction.upstream_inertia`) and delivers it times the converter's
+    multiplication; ``dw_e/dt`` is a filtered derivative of the measured engine speed (time
+    constant ``OptimalClampingLoop.derivative_filter_time``), so the engine's inertia torque
+    is seen in every phase: shifts, lock-up and clutch engagement, launch.  The belt torque is
+    the delivered torque less ``J_p dw_p/dt`` (pulley and turbine) with
+    ``dw_p/dt = r w_s + i dw_s/dt``: ``r`` the shift rate (``shift_rate_source``: the shift
+    law at the measured forces, low-passed, or the ratio loop's intended rate
+    ``r_max tanh(b (i* - i) / r_max)``) and ``dw_s/dt`` a filtered derivative of the measured
+    secondary speed.  Third: the delivered torque with the torque the engine heads to at
+    the throttle request (``heading_torque``, :func:`~cvt_casadi.components.engine.
+    steady_torque`) in place of the measured one: the engine's torque lag (0.11 s) is longer
+    than the secondary valve's (0.04 s), so a tip-in is clamped before its torque arrives.
+    """
+    loop = s.optimal_loop
+
+    def derivative(name: str, signal: Any, description: str) -> Any:
+        filtered = b.state(name, "rad/s", nominal=100.0, description=description)
+        rate = (signal - filtered) / loop.derivative_filter_time
+        b.ode(name, rate)
+        return rate
+
+    w_s = meas["secondary_speed"]
+    dw_e = derivative("engine_speed_filtered", meas["engine_speed"],
+                      "low-passed engine speed (its derivative)")
+    dw_s = derivative("secondary_speed_filtered", w_s,
+                      "low-passed secondary speed (its derivative)")
+    if loop.shift_rate_source == "intended":
+        r_max = loop.max_shift_rate
+        rate = r_max * cs.tanh(s.ratio.bandwidth * ratio_error / r_max)
+    else:
+        rate = b.state("shift_rate_filtered", "1/s", nominal=1.0,
+                       description="low-passed shift-law rate at the measured forces")
+        b.ode("shift_rate_filtered", (shift_estimate - rate) / loop.shift_rate_filter_time)
+    j_primary = upstream_inertia(c, launch, 0.0)
+    j_engine = upstream_inertia(c, launch, 1.0) - j_primary
+    inertia = meas["pump_torque"] + j_engine * dw_e
+    delivered = multiplication * (meas["engine_torque"] - inertia)
+    return (delivered, delivered - j_primary * (rate * w_s + meas["ratio"] * dw_s),
+            multiplication * (heading_torque - inertia))
+
+
+def _peak_hold(b: Any, name: str, value: Any, unit: str, nominal: float,
+               loop: OptimalClampingLoop) -> Any:
+    """``value`` followed upwards within ``loop.hold_rise_time`` and downwards within
+    ``loop.hold_release_time`` (a state ``name``): a clamping request that rises at once and
+    is released slowly, so a torque that swings faster than the release (a torsional
+    oscillation, a shock's rebound) is clamped at its peak instead of being followed (the
+    secondary force moves the ratio, and following it closes a loop through the shift)."""
+    held = b.state(name, unit, nominal=nominal, start=0.0,
+                   description=f"peak-hold of the {name.replace('_held', '')} request")
+    up = smooth_max(value - held, 0.0, 1e-3 * nominal)
+    down = smooth_max(held - value, 0.0, 1e-3 * nominal)
+    b.ode(name, up / loop.hold_rise_time - down / loop.hold_release_time)
+    return held
+
+
+def _optimal_secondary_force(powertrain: Powertrain, s: BaselineSettings, engine_side: Any,
+                             belt_side: Any, heading: Any, ratio: Any, w_p: Any, w_s: Any,
+                             f_p: Any, f_s: Any) -> Any:
+    """Secondary force of the causal minimal-loss strategy [N] (:class:`OptimalClampingLoop`).
+
+    ``engine_side``: the torque the launch device delivers, ``belt_side``: the belt torque,
+    ``heading``: the delivered torque at the engine's target torque [N m]
+    (:func:`_lean_torque_estimates`; signed: the map knows coasting from driving).
+    """
+    from .clamping_map import cached_clamping_map
+
+    c, loop = powertrain.params, s.optimal_loop
+    cmap = cached_clamping_map(c, powertrain.launch, s.optimal_clamping)
+    f_map = cmap.lookup("secondary_force", engine_side, ratio, w_p)
+    for torque in (belt_side, heading):
+        f_map = smooth_max(f_map, cmap.lookup("secondary_force", torque, ratio, w_p), 200.0)
+    # slip feedback: the torque ratio the measured slip means on the traction curve
+    vpar = c.variator
+    tau_s = smooth_abs(var.traction_coefficient(var.slip(w_p, w_s, ratio, vpar), ratio, vpar),
+                       1e-4) / vpar.friction_coefficient
+    tau_slip = smooth_max(tau_s, tau_s * f_s / smooth_max(f_p, 100.0, 100.0), 0.01)
+    excess = smooth_max(tau_slip - loop.slip_feedback_threshold, 0.0, 0.01)
+    return f_map * (1.0 + loop.slip_feedback_gain * excess)
 
 
 #: plant inputs the baseline leaves to an external sampled controller (``external_pressure``)
@@ -329,7 +520,8 @@ def reference_inputs(cycle: cycle_data.DriveCycle) -> dict[str, TimeSeries]:
 def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
               settings: BaselineSettings | None = None, output_step: float = 1.0,
               rtol: float = 1e-5, atol: float = 1e-5, grade: Any = 0.0,
-              model: Model | None = None, progress: Any = None) -> SimResult:
+              model: Model | None = None, progress: Any = None,
+              inputs: dict[str, Any] | None = None) -> SimResult:
     """Simulate the baseline closed loop over a drive cycle in one integrator run.
 
     Parameters
@@ -350,6 +542,9 @@ def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
     progress : callable, optional
         ``progress(t_reached, t_end)``, called by :func:`cvt_casadi.simulate` between its
         integrator calls (None: silent).
+    inputs : dict, optional
+        Further inputs of the closed loop by name (numbers or TimeSeries), e.g.
+        ``secondary_force_schedule`` with ``clamping_strategy="schedule"``.
     """
     import warnings
 
@@ -364,8 +559,13 @@ def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
     model = model or closed_loop_with_kpis(powertrain, settings)
     n = round(cycle.duration / output_step)
     t = np.linspace(cycle.time[0], cycle.time[0] + n * output_step, n + 1)
-    inputs: dict[str, Any] = dict(reference_inputs(cycle), grade=grade)
-    res = simulate(model, t, inputs=inputs, rtol=rtol, atol=atol, progress=progress)
+    given = dict(reference_inputs(cycle), grade=grade)
+    clash = sorted(set(given) & set(inputs or {}))
+    if clash:
+        raise ValueError(f"inputs {clash} are set by run_cycle (the cycle's reference and "
+                         "grade=); pass the grade as grade=")
+    res = simulate(model, t, inputs={**given, **(inputs or {})}, rtol=rtol, atol=atol,
+                   progress=progress)
     res.cycle = cycle
     return res
 
