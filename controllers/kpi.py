@@ -77,6 +77,8 @@ def cycle_kpis(res: SimResult, engine_params: EngineParams) -> dict[str, Any]:
     slip and torque losses).  The limit figures are maxima over the output grid:
     ``max_engine_speed_rpm``, ``max_engine_power_kw``, ``max_ratio_rate_per_s`` (of
     ``|shift_rate|``), and ``time_above_capacity_s`` (:func:`time_above_capacity`).
+    Clamping: ``clamping_force_mean_kn`` (mean secondary force), ``primary_force_mean_kn``,
+    ``pump_energy_kj`` and ``variator_loss_kj`` (slip + torque losses).
 
     Parameters
     ----------
@@ -116,7 +118,10 @@ def cycle_kpis(res: SimResult, engine_params: EngineParams) -> dict[str, Any]:
         "max_engine_power_kw": float(np.max(res["engine_power"]) / 1e3),
         "max_ratio_rate_per_s": float(np.max(np.abs(res["shift_rate"]))),
         "pump_energy_kj": res.final("pump_energy") / 1e3,
+        "variator_loss_kj": (res.final("slip_energy")
+                             + res.final(energy_state("variator_torque_loss"))) / 1e3,
         "clamping_force_mean_kn": float(np.mean(res["secondary_force"]) / 1e3),
+        "primary_force_mean_kn": float(np.mean(res["primary_force"]) / 1e3),
         "ratio_error_rms": float(np.sqrt(np.mean(np.square(ratio_error)))),
         "engine_energy_kj": res.final("engine_energy") / 1e3,
         "fuel_energy_kj": res.final("fuel_energy") / 1e3,

@@ -91,8 +91,9 @@ def _condition_check(torque: Any, ratio: Any, primary_speed: Any, ratio_rate: An
         low, high, unit = ranges[name]
         bad = ~np.isfinite(values) | (values < low) | (values > high)
         if np.any(bad):
-            raise ValueError(f"{name} = {values[bad][0]!r} {unit} is out of range: must be "
-                             f"finite and in [{low:.4g}, {high:.4g}] {unit}")
+            value = float(values[bad][0])
+            raise ValueError(f"{name} = {value!r} {unit} is out of range: must be finite and "
+                             f"in [{low:.4g}, {high:.4g}] {unit}")
     return tuple(a.ravel() for a in arrays)
 
 

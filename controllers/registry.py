@@ -12,7 +12,8 @@ sampled controller (e.g. an NMPC on the valves) plugs in with one entry whose ``
 
     CYCLE_CONTROLLERS["nmpc"] = CycleController(
         "nmpc", "NMPC on the valve pressures (sampled, 10 ms)",
-        build=lambda pt: (closed_loop_with_kpis(pt, external_pressure=True), make_nmpc(pt)),
+        build=lambda pt, clamping: (closed_loop_with_kpis(pt, external_pressure=True),
+                                    make_nmpc(pt)),
         run=lambda pt, cycle, built, step, progress: run_cycle_sampled(
             pt, cycle, built[1], model=built[0], output_step=step, progress=progress))
 
@@ -25,7 +26,11 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["CYCLE_CONTROLLERS", "CycleController", "cycle_controller"]
+__all__ = ["CLAMPING_CHOICES", "CYCLE_CONTROLLERS", "CycleController", "cycle_controller"]
+
+#: ``--clamping`` choices (:data:`controllers.closed_loop.CLAMPING_STRATEGIES` less
+#: ``schedule``, which needs a force trajectory as an input); the first is the default
+CLAMPING_CHOICES = ("safety_factor", "optimal")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,7 +44,8 @@ class CycleController:
     description : str
         One line for ``--help``.
     build : callable
-        ``build(powertrain) -> built``: everything made once before the run.
+        ``build(powertrain, clamping) -> built``: everything made once before the run;
+        ``clamping`` is one of ``clamping_choices``.
     run : callable
         ``run(powertrain, cycle, built, output_step, progress) -> SimResult``;
         ``output_step`` [s] is the output grid step, ``progress(t_reached, t_end)`` or None.
@@ -47,15 +53,18 @@ class CycleController:
 
     name: str
     description: str
-    build: Callable[[Any], Any]
+    build: Callable[[Any, str], Any]
     run: Callable[[Any, Any, Any, float, Any], Any]
+    #: clamping strategies the entry can run (``--clamping``)
+    clamping_choices: tuple[str, ...] = CLAMPING_CHOICES
 
 
 def _baseline(law: str, description: str) -> CycleController:
-    def build(powertrain: Any) -> Any:
+    def build(powertrain: Any, clamping: str = "safety_factor") -> Any:
         from .closed_loop import BaselineSettings, closed_loop_with_kpis
 
-        return closed_loop_with_kpis(powertrain, BaselineSettings(ratio_law=law))
+        return closed_loop_with_kpis(powertrain, BaselineSettings(
+            ratio_law=law, clamping_strategy=clamping))
 
     def run(powertrain: Any, cycle: Any, built: Any, output_step: float, progress: Any) -> Any:
         from .closed_loop import run_cycle
@@ -76,7 +85,7 @@ CYCLE_CONTROLLERS: dict[str, CycleController] = {
 
 
 def _nmpc() -> CycleController:
-    def build(powertrain: Any) -> Any:
+    def build(powertrain: Any, clamping: str = "safety_factor") -> Any:
         from .closed_loop import closed_loop_with_kpis
         from .nmpc import CYCLE_SETTINGS, RatioNMPC
 
@@ -99,7 +108,7 @@ def _nmpc() -> CycleController:
 
     return CycleController("nmpc", "NMPC on both valve pressures (sampled every 0.1 s, 0.8 s "
                                    "preview of the cycle; the baseline below 12 km/h)",
-                           build, run)
+                           build, run, clamping_choices=("safety_factor",))
 
 
 CYCLE_CONTROLLERS["nmpc"] = _nmpc()

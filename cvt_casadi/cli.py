@@ -3,7 +3,7 @@
 * ``cvt-casadi cycle wltc_class3b``: the baseline closed loop of the passenger car over a drive
   cycle (one integrator run); prints the KPI table and writes figures and CSV.
   ``--controller pi|fuzzy|lqr|nmpc`` picks the ratio law (:mod:`controllers.registry`, one entry
-  per controller).
+  per controller), ``--clamping safety_factor|optimal`` the clamping strategy.
 * ``cvt-casadi step``: a secondary clamping-force step on the control-oriented variator.
 
 Contract: bad input ends with exit code 2 and one line on stderr (``cvt-casadi: error: ...``)
@@ -112,7 +112,10 @@ def _parser() -> argparse.ArgumentParser:
                                     "comma-separated file with time_s,speed_kmh columns")
     cycle.add_argument("--launch", choices=("torque_converter", "dry_clutch"),
                        default="torque_converter", help="launch device")
-    from controllers.registry import CYCLE_CONTROLLERS  # light: no models are built
+    from controllers.registry import (  # light: no models are built
+        CLAMPING_CHOICES,
+        CYCLE_CONTROLLERS,
+    )
 
     names = list(CYCLE_CONTROLLERS)
     cycle.add_argument("--controller", choices=names, default=names[0],
@@ -120,6 +123,12 @@ def _parser() -> argparse.ArgumentParser:
                            f"{n}: {c.description}" for n, c in CYCLE_CONTROLLERS.items())
                        + f" (default {names[0]}; files of another than the default are "
                          "named <cycle>_<launch>_<controller>*)")
+    cycle.add_argument("--clamping", choices=CLAMPING_CHOICES, default=CLAMPING_CHOICES[0],
+                       help="clamping strategy: safety_factor (S_f = 1.3 on the torque "
+                            "estimate, 4 kN floor); optimal (the steady-state minimal-loss "
+                            "map with a 1.1 torque-capacity margin at both pulleys, inertia "
+                            "and engine-torque feedforward, slip feedback; issue 12). Files "
+                            "of optimal are named <cycle>_<launch>[_<controller>]_optimal*")
     lo, hi = OUTPUT_STEP_RANGE
     cycle.add_argument("--output-step", type=_real(lo, hi, "s", low_inclusive=True),
                        default=1.0, help=f"output grid step [s], {lo:g} to {hi:g}, at most "
@@ -328,7 +337,7 @@ def _resolve_cycle(name: str) -> tuple[Any, Path | None]:
 
 def _run_cycle(args: argparse.Namespace) -> int:
     from controllers.kpi import cycle_kpis, energy_balance
-    from controllers.registry import CYCLE_CONTROLLERS, cycle_controller
+    from controllers.registry import CLAMPING_CHOICES, CYCLE_CONTROLLERS, cycle_controller
     from controllers.report import cycle_figures
 
     from .powertrain import Powertrain
@@ -347,8 +356,12 @@ def _run_cycle(args: argparse.Namespace) -> int:
                        f"points for {cycle.duration:g} s, at most {MAX_OUTPUT_POINTS}; use "
                        f"--output-step >= {cycle.duration / (MAX_OUTPUT_POINTS - 1):.3g}")
     entry = cycle_controller(args.controller)
+    if args.clamping not in entry.clamping_choices:
+        raise CliError(f"--clamping {args.clamping} is not available with --controller "
+                       f"{entry.name}: it runs {list(entry.clamping_choices)}")
     default = entry.name == next(iter(CYCLE_CONTROLLERS))
-    stem = f"{cycle.name}_{args.launch}" + ("" if default else f"_{entry.name}")
+    stem = (f"{cycle.name}_{args.launch}" + ("" if default else f"_{entry.name}")
+            + ("" if args.clamping == CLAMPING_CHOICES[0] else f"_{args.clamping}"))
     outputs = _Outputs(args.out, args.force, [trace] if trace else [])
     paths = outputs.check([f"{stem}_{fig}.png" for fig in CYCLE_FIGURES] + [f"{stem}.csv"])
     partial_csv, note = outputs.check([f"{stem}.partial.csv", f"{stem}.partial.txt"])
@@ -359,7 +372,7 @@ def _run_cycle(args: argparse.Namespace) -> int:
     try:
         with _warnings_to_stderr():
             powertrain = Powertrain(params, args.launch)
-            prepared = entry.build(powertrain)
+            prepared = entry.build(powertrain, args.clamping)
             built = time.perf_counter()
             res = entry.run(powertrain, cycle, prepared, args.output_step, progress)
     except SimulationInterrupted as err:
@@ -380,7 +393,8 @@ def _run_cycle(args: argparse.Namespace) -> int:
     for key, value in getattr(res, "meta", {}).items():  # a sampled controller's timing
         if key.startswith("controller_time") or key in ("failures", "fallbacks"):
             kpis[key if key.startswith("controller") else f"controller_{key}"] = value
-    title = f"{cycle.name} ({args.launch.replace('_', ' ')}, {entry.name}):"
+    title = (f"{cycle.name} ({args.launch.replace('_', ' ')}, {entry.name}, "
+             f"{args.clamping.replace('_', ' ')} clamping):")
     jobs: list[tuple[Path, Callable[[Path], Any]]] = [(paths[-1], res.to_csv)]
     try:
         figures = cycle_figures(res, params, title)
@@ -393,10 +407,11 @@ def _run_cycle(args: argparse.Namespace) -> int:
     if code:
         return code
     if args.json:
-        print(json.dumps({"controller": entry.name, **kpis}, indent=2))
+        print(json.dumps({"controller": entry.name, "clamping": args.clamping, **kpis},
+                         indent=2))
     else:
         print(f"{cycle.name}, {cycle.duration:.0f} s (max {cycle.max_speed / KMH:.1f} km/h), "
-              f"launch: {args.launch}, controller: {entry.name}")
+              f"launch: {args.launch}, controller: {entry.name}, clamping: {args.clamping}")
         width = max(map(len, kpis))
         for key, value in kpis.items():
             print(f"  {key:<{width}}  {value:.6g}")

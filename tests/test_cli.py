@@ -301,3 +301,32 @@ def test_the_controller_registry_is_one_entry_per_name():
     assert cycle_controller("nmpc").name == "nmpc"
     with pytest.raises(ValueError, match="must be one of"):
         cycle_controller("mpc")
+
+
+def test_cycle_clamping_flag_runs_the_optimal_strategy(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+
+    trace = tmp_path / "short.csv"
+    trace.write_text("time_s,speed_kmh\n0,0\n3,0\n12,40\n25,40\n30,20\n")
+    figures = {}
+    for clamping in ("safety_factor", "optimal"):
+        out = tmp_path / clamping
+        assert main(["cycle", str(trace), "--clamping", clamping, "--out", str(out), "--json",
+                     "--quiet"]) == 0
+        figures[clamping] = json.loads(capsys.readouterr().out)
+        plt.close("all")
+        assert figures[clamping]["clamping"] == clamping
+    assert (tmp_path / "optimal" / "short_torque_converter_optimal.csv").exists()
+    assert (tmp_path / "safety_factor" / "short_torque_converter.csv").exists()
+    lean, safe = figures["optimal"], figures["safety_factor"]
+    assert lean["clamping_force_mean_kn"] < 0.8 * safe["clamping_force_mean_kn"]
+    assert lean["pump_energy_kj"] < safe["pump_energy_kj"]
+    assert lean["time_above_capacity_s"] == 0.0
+
+
+def test_cycle_clamping_flag_is_refused_where_the_controller_sets_the_valves(tmp_path, capsys):
+    assert main(["cycle", "nedc", "--controller", "nmpc", "--clamping", "optimal", "--out",
+                 str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--clamping optimal is not available with --controller nmpc" in err
+    assert not any(tmp_path.iterdir())
