@@ -62,6 +62,11 @@ MARGIN_KINDS = ("capacity", "traction_peak")
 #: NLP parameters, in order
 CONDITION = ("torque", "ratio", "primary_speed", "ratio_rate")
 FORCE_SCALE = 1e4  # N: the NLP's force unit
+#: Ipopt options of a solve warm-started from the last primal-dual solution
+WARM_START = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
+              "warm_start_bound_frac": 1e-9, "warm_start_slack_bound_push": 1e-9,
+              "warm_start_slack_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9,
+              "mu_init": 1e-6}
 POWER_SCALE = 1e2  # W: the NLP's cost unit
 PRESSURE_SCALE = 1e6  # Pa
 
@@ -201,9 +206,11 @@ class SteadyClamping:
                    "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-9,
                              "acceptable_tol": 1e-6, "max_iter": 200,
                              "nlp_scaling_method": "none", **(ipopt_options or {})}}
-        self.solver = cs.nlpsol("steady_clamping", "ipopt", {"x": x, "p": cond, "f": cost,
-                                                             "g": g}, options)
-        self._last: np.ndarray | None = None
+        nlp = {"x": x, "p": cond, "f": cost, "g": g}
+        self.solver = cs.nlpsol("steady_clamping", "ipopt", nlp, options)
+        warm = {**options, "ipopt": {**options["ipopt"], **WARM_START}}
+        self._warm_solver = cs.nlpsol("steady_clamping_warm", "ipopt", nlp, warm)
+        self._last: dict[str, np.ndarray] | None = None
 
     # -- guesses and checks --------------------------------------------------------------
     def guess(self, torque: Any, ratio: Any, primary_speed: Any,
@@ -271,23 +278,29 @@ class SteadyClamping:
     # -- solves --------------------------------------------------------------------------
     def solve(self, torque: float, ratio: float, primary_speed: float,
               ratio_rate: float = 0.0, warm: np.ndarray | None = None) -> SteadySolution:
-        """One warm-started solve (from ``warm`` [N], else the last solution, else
-        :meth:`guess`)."""
+        """One solve: from ``warm`` (forces [N]) if given, else warm-started from the last
+        successful solution (primal and dual, Ipopt's warm-start options :data:`WARM_START`),
+        else from :meth:`guess`."""
         cond = np.vstack(_condition_check(torque, ratio, primary_speed, ratio_rate,
                                           self.params))
         if cond.shape[1] != 1:
             raise ValueError("solve takes one operating condition; use solve_grid for many")
-        start = (np.asarray(warm, float).reshape(2) if warm is not None
-                 else self._last if self._last is not None
-                 else self._margin_law(*cond[:3]).ravel())
+        solver, start = self.solver, {}
+        if warm is not None:
+            start["x0"] = np.asarray(warm, float).reshape(2) / FORCE_SCALE
+        elif self._last is not None:
+            solver, start = self._warm_solver, self._last
+        else:
+            start["x0"] = self._margin_law(*cond[:3]).ravel() / FORCE_SCALE
         tic = time.perf_counter()
-        sol = self.solver(x0=start / FORCE_SCALE, p=cond, lbg=self.lbg, ubg=self.ubg)
+        sol = solver(**start, p=cond, lbg=self.lbg, ubg=self.ubg)
         wall = time.perf_counter() - tic
-        stats = self.solver.stats()
+        stats = solver.stats()
         x = np.asarray(sol["x"]).ravel() * FORCE_SCALE
         ok = bool(self._feasible(np.asarray(sol["g"]))[0]) and bool(np.all(np.isfinite(x)))
         if ok:
-            self._last = x
+            self._last = {"x0": np.asarray(sol["x"]), "lam_x0": np.asarray(sol["lam_x"]),
+                          "lam_g0": np.asarray(sol["lam_g"])}
         return self._solution(x.reshape(2, 1), cond, np.array([ok]),
                               np.array([stats["iter_count"]]), wall)
 
