@@ -13,10 +13,12 @@ resolved:
     ramps with it): the driver's wheel-force demand, and so the engine torque demand, step up
     by ``(m + m_eq) size``.
 ``kick_down``
-    Cruise (default 80 km/h, level, the ratio in overdrive), then a reference acceleration of
-    ``size`` (default 5 m/s^2) beyond what the car can do: the demand saturates at full load
-    and the OOL strategy asks for the highest engine speed, so the ratio controller downshifts
-    as fast as it can.
+    Cruise (default 50 km/h, level, the ratio near overdrive), then a reference acceleration
+    of ``size`` (default 5 m/s^2) beyond what the car can do: the demand saturates at full
+    load and the OOL strategy asks for the highest engine speed, so the ratio controller
+    downshifts as fast as it can (about 3 1/s).  The upstream inertia torque of that shift,
+    ``J_in dw_p/dt``, exceeds the engine torque: the belt torque reverses (the wheels speed
+    the engine side up) while the primary force is lowered to downshift.
 ``road_bump``
     Climbing (default 50 km/h on a 6 % grade: a steady, high belt torque), then the wheel hops
     after a bump: the driven axle's normal load drops to ``size`` (default 0.1) times its
@@ -101,7 +103,7 @@ _SPECS = (
     ShockSpec("tip_in", "reference acceleration step", "m/s^2", 1.0, (0.1, 3.0), 2.5,
               (0.1, 10.0), 50 * KMH, 0.0, "reference_acceleration"),
     ShockSpec("kick_down", "reference acceleration (beyond full power)", "m/s^2", 5.0,
-              (2.0, 10.0), 2.5, (0.1, 10.0), 80 * KMH, 0.0, "reference_acceleration"),
+              (2.0, 10.0), 2.5, (0.1, 10.0), 50 * KMH, 0.0, "reference_acceleration"),
     ShockSpec("road_bump", "normal load during the hop / static load", "-", 0.1, (0.0, 0.9),
               0.04, (0.005, 0.2), 50 * KMH, _GRADE_6, "normal_load",
               "tyre.driven_axle_load_share"),
