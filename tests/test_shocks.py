@@ -134,6 +134,16 @@ def test_kick_down_breaks_the_safety_factor_at_the_primary(car, launch, tau_p, a
     assert m["macro_slip_time_s"] == 0.0
 
 
+@pytest.mark.parametrize("launch", LAUNCHES)
+def test_kick_down_from_overdrive_at_80_kmh_is_held(car, launch):
+    """From 80 km/h the safety factor holds the kick-down (measured worst |tau_p| 0.91, dry
+    clutch; 0.55 with the converter)."""
+    res = shocks.run_shock("kick_down", Powertrain(car, launch), speed=80 / 3.6)
+    m = shocks.shock_metrics(res)
+    assert m["time_above_capacity_s"] == 0.0
+    assert max(m["max_primary_torque_ratio"], m["max_secondary_torque_ratio"]) < 1.0
+
+
 @pytest.mark.parametrize("launch, above_ms, macro_ms",
                          [("torque_converter", 50, 46), ("dry_clutch", 36, 20)])
 def test_low_mu_regrip_breaks_the_safety_factor(car, launch, above_ms, macro_ms):
