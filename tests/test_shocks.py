@@ -169,6 +169,21 @@ def test_lean_margin_is_broken_by_the_tip_in_and_bump(car, launch):
         assert lean["slip_energy_j"] > 1.5 * safe["slip_energy_j"]
 
 
+@pytest.mark.parametrize("shock, tau_max, above_ms, macro_ms", [
+    ("tip_in", 1.014, 24, 0), ("kick_down", 1.107, 50, 0), ("road_bump", 1.116, 22, 10),
+    ("low_mu_patch", 1.117, 48, 44)])
+def test_optimal_strategy_under_the_shocks(car, shock, tau_max, above_ms, macro_ms):
+    """The measured excesses of ``clamping_strategy="optimal"`` (dry clutch): every shock puts
+    a pulley above capacity, for 22-50 ms; macro-slip (beyond the traction peak) only at the
+    re-grips: 10 ms after the bump, 44 ms after the low-mu patch (the safety factor: 0 and
+    20 ms)."""
+    m = shocks.shock_metrics(run(car, "dry_clutch", shock, "optimal"))
+    worst = max(m["max_primary_torque_ratio"], m["max_secondary_torque_ratio"])
+    assert worst == pytest.approx(tau_max, abs=0.03)
+    assert 1e3 * m["time_above_capacity_s"] == pytest.approx(above_ms, abs=10)
+    assert 1e3 * m["macro_slip_time_s"] == pytest.approx(macro_ms, abs=8)
+
+
 def test_slip_energy_matches_the_integrator_state(car):
     """The metric's trapezoidal slip energy equals the run's slip-energy integral state."""
     res = run(car, "dry_clutch", "road_bump")
