@@ -127,13 +127,12 @@ def strategy_settings(name: str) -> BaselineSettings:
 
 def strategies() -> dict[str, BaselineSettings]:
     """The clamping strategies compared: ``safety_factor`` (S_f = 1.3, 4 kN floor), ``lean``
-    (S_f = 1.1, no secondary floor: a stand-in for a minimal-margin law) and, where
-    :class:`BaselineSettings` has it, ``optimal`` (``clamping_strategy="optimal"``)."""
+    (S_f = 1.1, no secondary floor: a minimal-margin law without the optimal strategy's
+    estimates) and ``optimal`` (``clamping_strategy="optimal"``)."""
     table = {"safety_factor": BaselineSettings(),
              "lean": BaselineSettings(clamping=ClampingSettings(safety_factor=1.1,
                                                                 min_force=0.0))}
-    if "clamping_strategy" in {f.name for f in dataclasses.fields(BaselineSettings)}:
-        table["optimal"] = BaselineSettings(clamping_strategy="optimal")  # type: ignore[call-arg]
+    table["optimal"] = BaselineSettings(clamping_strategy="optimal")
     return table
 
 
