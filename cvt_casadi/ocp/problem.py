@@ -229,6 +229,21 @@ class OCP:
         self.constraints.append(PathConstraint(name, lo, hi, soft, sig.nominal))
         return self
 
+    def bound(self, name: str, *, lower: float | None = None,
+              upper: float | None = None) -> OCP:
+        """Hard bounds on state ``name`` at stages 1..N (and the collocation points), narrowing
+        the signal's bounds.  They are NLP variable bounds: an interior-point solver's iterates
+        never leave them (a path constraint may be violated on the way)."""
+        sig = self._signal(name, ("state",))
+        lo = sig.bounds[0] if lower is None else _finite(f"{name} lower", lower)
+        hi = sig.bounds[1] if upper is None else _finite(f"{name} upper", upper)
+        lo, hi = max(lo, sig.bounds[0]), min(hi, sig.bounds[1])
+        if not lo < hi:
+            raise ValueError(f"bound on '{name}': lower = {lo} must be < upper = {hi} (within "
+                             f"the signal's bounds {sig.bounds})")
+        self._state_bounds[name] = (lo, hi)
+        return self
+
     # -- derived layout ---------------------------------------------------------------------
     @property
     def previews(self) -> list[str]:
@@ -439,8 +454,9 @@ class Transcribed:
 
     def _bounds(self) -> None:
         ocp, m, N = self.ocp, self.ocp.model, self.ocp.horizon
-        x_lo = np.array([s.bounds[0] for s in (m.signal(n) for n in m.names("state"))])
-        x_hi = np.array([s.bounds[1] for s in (m.signal(n) for n in m.names("state"))])
+        bounds = [ocp._state_bounds.get(n, m.signal(n).bounds) for n in m.names("state")]
+        x_lo = np.array([lo for lo, _hi in bounds])
+        x_hi = np.array([hi for _lo, hi in bounds])
         c_lo = np.array([c.lower for c in ocp.controls])
         c_hi = np.array([c.upper for c in ocp.controls])
         X_lo = np.concatenate([x_lo / self.x_nom, c_lo / self.c_nom])
