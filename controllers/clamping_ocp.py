@@ -127,6 +127,12 @@ class ClampingOCPSettings:
     prediction_shift_law : str
         Shift law of the prediction model when the car's is the CMM table (its smooth
         surrogate, as the NMPC).
+    ratio_range_constraint : bool
+        Hard-bound the ratio two end-stop widths inside its limits (:func:`ratio_range`).
+    cmm_table_range : bool
+        Keep both torque ratios inside the CMM table's range less 0.02 (where the
+        surrogate is fitted; -0.48 ... 0.78 on the car, inside the 1/1.1 margin on the drive
+        side).  False: the margin alone (the surrogate extrapolated beyond the table).
     """
 
     dt: float = 0.1
@@ -146,6 +152,7 @@ class ClampingOCPSettings:
     time_limit: float = 120.0
     prediction_shift_law: str = "cmm_smooth"
     ratio_range_constraint: bool = True
+    cmm_table_range: bool = True
 
     def __post_init__(self) -> None:
         def positive(name: str, value: Any, high: float = math.inf) -> None:
@@ -352,9 +359,11 @@ def clamping_ocp(params: PassengerCar, launch: str,
     ocp.constrain("ratio_error", lower=-s.ratio_band, upper=s.ratio_band,
                   soft=s.soft_weight * nominal_error)
     if s.margin_kind == "capacity":
-        tau_low, tau_high = torque_ratio_window(params, s.margin)
+        tau_low, tau_high = (torque_ratio_window(params, s.margin) if s.cmm_table_range
+                             else (-1.0 / s.margin, 1.0 / s.margin))
     else:  # the traction peaks bound; the torque ratios stay where the shift law is valid
-        tau_low, tau_high = torque_ratio_window(params, 1.0)
+        tau_low, tau_high = (torque_ratio_window(params, 1.0) if s.cmm_table_range
+                             else (-1.0, 1.0))
         for name in ("traction_usage", "primary_traction_usage"):
             ocp.constrain(name, upper=1.0 / s.margin,
                           soft=s.soft_weight * model.signal(name).nominal)
@@ -405,7 +414,8 @@ class ClampingOCPResult:
         Largest ``|primary_torque_ratio|``, ``|secondary_torque_ratio|`` and traction
         usages over the samples 1..M-1 (sample 0 is the cycle's given start).
     max_ratio_deviation : float
-        Largest ``|ratio - reference ratio|`` over the nodes.
+        Largest ``|ratio - target|`` over the nodes 1..M (the target: the reference run's
+        ratio inside :func:`ratio_range`).
     windows : list of WindowStats
     n_variables, n_constraints : int
         Size of one window's NLP.
@@ -450,17 +460,26 @@ class ClampingOCPResult:
         """Windows without Ipopt's success (kept at a limit)."""
         return sum(not w.success for w in self.windows)
 
-    def secondary_force_schedule(self, params: PassengerCar) -> TimeSeries:
+    def secondary_force_schedule(self, params: PassengerCar, guard: int = 0) -> TimeSeries:
         """The secondary force the optimal *command* gives at the sample's secondary speed
         [N], held over each sample: the force request a replay in the full model applies
-        (the valve lag then acts on it as in the prediction)."""
+        (the valve lag then acts on it as in the prediction).  ``guard``: the largest of the
+        ``guard`` samples before and after each one (a guard against the full loop's shifts
+        and torque steps coming earlier or later than the reference run's)."""
+        if isinstance(guard, bool) or not isinstance(guard, int) or not 0 <= guard <= 50:
+            raise ValueError(f"guard = {guard!r} is out of range: must be an integer within "
+                             "[0, 50] samples")
         h = params.hydraulics
         w_s = self.outputs["secondary_speed"]
         force = hyd.clamping_force(self.commands["secondary_pressure_command"],
                                    h.secondary_piston_area,
                                    h.secondary_centrifugal_coefficient, w_s,
                                    h.secondary_spring_force)
-        return TimeSeries(self.t[:-1], np.asarray(force, float), "previous")
+        force = np.asarray(force, float)
+        if guard:
+            padded = np.pad(force, guard, mode="edge")
+            force = np.lib.stride_tricks.sliding_window_view(padded, 2 * guard + 1).max(axis=1)
+        return TimeSeries(self.t[:-1], force, "previous")
 
     def summary(self) -> dict[str, Any]:
         """The figures as a flat JSON-able dict."""
@@ -626,7 +645,8 @@ class ClampingCycleOCP:
                   ("primary_torque_ratio", "secondary_torque_ratio", "traction_usage",
                    "primary_traction_usage")}
         states = {n: xs[j] for j, n in enumerate(self._state_names)}
-        deviation = float(np.max(np.abs(states["ratio"] - w.ratio[:M + 1])))
+        target = np.clip(w.ratio[:M + 1], *self._ratio_range)  # what the band is about
+        deviation = float(np.max(np.abs(states["ratio"][1:] - target[1:])))
         return {"states": states, "outputs": outputs, "energies_kj": energies,
                 "max_torque_ratio": maxima, "max_ratio_deviation": deviation}
 
@@ -780,3 +800,82 @@ def ocp_size_and_time(launch: str = "torque_converter", cycle: DriveCycle | str 
     t_ref = time.perf_counter() - t0
     out = optimal_cycle_clamping(pt, cycle, s, reference=res)
     return {**out.summary(), "reference_run_s": t_ref}
+
+
+#: the KPIs of the issue's table (controllers.kpi.cycle_kpis names)
+TABLE_KPIS = ("clamping_force_mean_kn", "primary_force_mean_kn", "pump_energy_kj",
+              "slip_energy_kj", "variator_torque_loss_kj", "variator_loss_kj",
+              "fuel_l_per_100km", "time_above_capacity_s", "speed_error_rms_kmh")
+
+
+def replay(powertrain: Powertrain, result: ClampingOCPResult,
+           cycle: DriveCycle | str = "wltc_class3b", *, output_step: float = 0.05,
+           model: Any = None, guard: int = 0) -> Any:
+    """The OCP's secondary force schedule in the full closed loop
+    (``BaselineSettings(clamping_strategy="schedule")``: the ratio PI and its downshift
+    assist stay, the primary floor is the margin's capacity requirement) over ``cycle``."""
+    from .closed_loop import BaselineSettings, closed_loop_with_kpis, run_cycle
+
+    if powertrain.launch != result.launch:
+        raise ValueError(f"powertrain.launch = {powertrain.launch!r} is not allowed: the OCP "
+                         f"result is for launch = {result.launch!r}")
+    if not output_step > 0:
+        raise ValueError(f"output_step = {output_step!r} s is out of range: must be > 0")
+    model = model or closed_loop_with_kpis(powertrain,
+                                           BaselineSettings(clamping_strategy="schedule"))
+    schedule = result.secondary_force_schedule(powertrain.params, guard)
+    return run_cycle(powertrain, cycle, output_step=output_step, model=model,
+                     inputs={"secondary_force_schedule": schedule})
+
+
+def replay_kpis(powertrain: Powertrain, result: ClampingOCPResult,
+                cycle: DriveCycle | str = "wltc_class3b", *,
+                output_step: float = 0.05, guard: int = 0) -> dict[str, float]:
+    """The issue's table row of the replay (:data:`TABLE_KPIS` of
+    :func:`controllers.kpi.cycle_kpis`) and its wall time ``replay_wall_s`` [s]."""
+    from .kpi import cycle_kpis
+
+    t0 = time.perf_counter()
+    res = replay(powertrain, result, cycle, output_step=output_step, guard=guard)
+    kpis = cycle_kpis(res, powertrain.params.engine)
+    return {**{k: float(kpis[k]) for k in TABLE_KPIS},
+            "replay_wall_s": time.perf_counter() - t0}
+
+
+def benchmark_figures(params: PassengerCar, launch: str = "torque_converter", *,
+                      t_end: float | None = None, cycle: str = "wltc_class3b",
+                      settings: ClampingOCPSettings | None = None) -> dict[str, Any]:
+    """The OCP's figures for ``benchmarks/bench_clamping.py`` on ``cycle`` (its first
+    ``t_end`` seconds if given): NLP size of one window (``ocp_variables``,
+    ``ocp_constraints``), Ipopt iterations, windows failed / retried / kept at a limit, the
+    build, solve and reference-run wall times (``ocp_wall_s``: build + solves) [s]."""
+    from cvt_casadi import cycles
+
+    check_launch(launch)
+    s = settings or ClampingOCPSettings()
+    trace_cycle = cycles.load(cycle)
+    if t_end is not None:
+        if not (math.isfinite(t_end) and s.dt < t_end <= trace_cycle.duration):
+            raise ValueError(f"t_end = {t_end!r} s is out of range: must be within "
+                             f"(dt = {s.dt:g}, {trace_cycle.duration:g}]")
+        trace_cycle = trace_cycle.slice(0.0, t_end)
+    t0 = time.perf_counter()
+    solver = ClampingCycleOCP(params, launch, s)
+    pt = Powertrain(params, launch)
+    t1 = time.perf_counter()
+    res = reference_run(pt, trace_cycle, s.dt)
+    t_ref = time.perf_counter() - t1
+    out = solver.solve(CycleTrace.from_result(res, launch))
+    summary = out.summary()
+    return {"ocp_cycle": cycle, "ocp_duration_s": float(out.t[-1] - out.t[0]),
+            "ocp_variables": out.n_variables, "ocp_constraints": out.n_constraints,
+            "ocp_windows": summary["windows"], "ocp_failed_windows": summary["failed_windows"],
+            "ocp_retried_windows": summary["retried_windows"],
+            "ocp_windows_at_limit": sum(w.hit_limit for w in out.windows),
+            "ocp_iterations": out.iterations,
+            "ocp_iterations_max_window": max(w.iterations for w in out.windows),
+            "ocp_build_s": out.build_time, "ocp_solve_s": out.wall_time,
+            "ocp_wall_s": out.build_time + out.wall_time, "ocp_reference_run_s": t_ref,
+            "ocp_total_s": time.perf_counter() - t0,
+            "ocp_predicted_loss_kj": out.energies_kj["total"],
+            "ocp_secondary_force_mean_kn": summary["secondary_force_mean_kn"]}

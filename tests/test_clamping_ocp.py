@@ -63,8 +63,10 @@ def test_ratio_stays_in_band(solved, car):
     target = np.clip(trace.ratio, *ratio_range(car))
     deviation = np.abs(result.states["ratio"][1:] - target[1:])
     assert np.max(deviation) <= SETTINGS.ratio_band + 1e-4
-    assert result.max_ratio_deviation <= SETTINGS.ratio_band + abs(
-        np.max(trace.ratio) - ratio_range(car)[1]) + 1e-4
+    assert result.max_ratio_deviation == pytest.approx(np.max(deviation), abs=1e-12)
+    low, high = ratio_range(car)  # the hard bounds off the end stops (relaxed 1e-8 by Ipopt)
+    assert np.all(result.states["ratio"][1:] <= high + 1e-6)
+    assert np.all(result.states["ratio"][1:] >= low - 1e-6)
 
 
 def test_result_bookkeeping(solved):
@@ -77,8 +79,12 @@ def test_result_bookkeeping(solved):
     for name in ("pump_power", "variator_slip_loss", "variator_torque_loss"):
         assert result.energies_kj[name] == pytest.approx(
             DT * np.sum(result.outputs[name]) / 1e3, rel=1e-12)
-    schedule = result.secondary_force_schedule(ocp.params)
-    assert np.all(np.asarray(schedule.values) > 0.0)
+    plain = np.asarray(result.secondary_force_schedule(ocp.params).values)
+    guarded = np.asarray(result.secondary_force_schedule(ocp.params, guard=2).values)
+    assert np.all(plain > 0.0) and np.all(guarded >= plain)
+    assert guarded[10] == pytest.approx(np.max(plain[8:13]))
+    with pytest.raises(ValueError, match="guard = -1"):
+        result.secondary_force_schedule(ocp.params, guard=-1)
 
 
 @pytest.mark.parametrize(("kwargs", "words"), [
