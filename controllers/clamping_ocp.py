@@ -63,6 +63,7 @@ from cvt_casadi.cycles import DriveCycle
 from cvt_casadi.discretize import discretize
 from cvt_casadi.model import Model, compose
 from cvt_casadi.ocp import OCP, TRANSCRIPTIONS, MPCStep
+from cvt_casadi.parameters import check_integer
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.prediction import ratio_prediction_model, upstream_inertia
 from cvt_casadi.presets import PassengerCar
@@ -196,14 +197,8 @@ class ClampingOCPSettings:
         if self.transcription not in TRANSCRIPTIONS:
             raise ValueError(f"ClampingOCPSettings.transcription = {self.transcription!r} is "
                              f"not allowed: must be one of {list(TRANSCRIPTIONS)}")
-        if isinstance(self.degree, bool) or not isinstance(self.degree, int) or not (
-                1 <= self.degree <= 9):
-            raise ValueError(f"ClampingOCPSettings.degree = {self.degree!r} is out of range: "
-                             "must be an integer within [1, 9]")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or not (
-                1 <= self.max_iter <= 10000):
-            raise ValueError(f"ClampingOCPSettings.max_iter = {self.max_iter!r} is out of "
-                             "range: must be an integer within [1, 10000]")
+        check_integer("ClampingOCPSettings.degree", self.degree, 1, 9)
+        check_integer("ClampingOCPSettings.max_iter", self.max_iter, 1, 10000)
 
     @property
     def horizon(self) -> int:
@@ -467,9 +462,7 @@ class ClampingOCPResult:
         (the valve lag then acts on it as in the prediction).  ``guard``: the largest of the
         ``guard`` samples before and after each one (a guard against the full loop's shifts
         and torque steps coming earlier or later than the reference run's)."""
-        if isinstance(guard, bool) or not isinstance(guard, int) or not 0 <= guard <= 50:
-            raise ValueError(f"guard = {guard!r} is out of range: must be an integer within "
-                             "[0, 50] samples")
+        check_integer("guard", guard, 0, 50)
         h = params.hydraulics
         w_s = self.outputs["secondary_speed"]
         force = hyd.clamping_force(self.commands["secondary_pressure_command"],

@@ -47,6 +47,7 @@ from cvt_casadi.components import hydraulics as hyd
 from cvt_casadi.components import torque_converter
 from cvt_casadi.components.variator import CMM_LAWS
 from cvt_casadi.ocp import OCP, MPCStep
+from cvt_casadi.parameters import check_integer
 from cvt_casadi.prediction import ratio_prediction_model, upstream_inertia
 from cvt_casadi.presets import PassengerCar
 
@@ -117,10 +118,7 @@ class RatioNMPCSettings:
         if not (math.isfinite(self.capacity_margin) and self.capacity_margin >= 1.0):
             raise ValueError(f"capacity_margin = {self.capacity_margin!r} is out of range: "
                              "must be >= 1")
-        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or not (
-                0 <= self.delay_steps <= 10):
-            raise ValueError(f"delay_steps = {self.delay_steps!r} is out of range: must be an "
-                             "integer within [0, 10]")
+        check_integer("delay_steps", self.delay_steps, 0, 10)
         if not (math.isfinite(self.max_shift_rate) and self.max_shift_rate > 0):
             raise ValueError(f"max_shift_rate = {self.max_shift_rate!r} 1/s is out of range: "
                              "must be > 0")

@@ -84,6 +84,16 @@ def choice(options: tuple[str, ...], *, description: str = "", default: Any = da
     return dataclasses.field(default=default, metadata=meta)
 
 
+def check_integer(label: str, value: Any, low: int, high: int) -> int:
+    """``value`` if it is an integer (not a bool) within ``[low, high]``; otherwise a
+    ValueError naming ``label``, the value and the range."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not (
+            low <= value <= high):
+        raise ValueError(f"{label} = {value!r} is out of range: must be an integer within "
+                         f"[{low}, {high}]")
+    return int(value)
+
+
 def range_text(meta: dict) -> str:
     """Human-readable allowed range of a :func:`quantity` field, e.g. ``"0 < value <= 1"``."""
     lo, hi = meta["low"], meta["high"]
