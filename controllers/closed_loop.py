@@ -266,7 +266,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     t_clamp, engaging = t_safe, 0.0
     if s.clamping_strategy != "safety_factor":  # engine-shaft balance, measured speeds
         lean_torques = _lean_torque_estimates(
-            b, c, launch, s, meas, multiplication, i_target - ratio, shift_estimate,
+            b, powertrain, s, meas, multiplication, i_target - ratio, shift_estimate,
             engine.steady_torque(throttle, w_e, eng))
         width = s.clamping.torque_width
         t_clamp = smooth_abs(lean_torques[0], width)
@@ -367,7 +367,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     return b.build()
 
 
-def _lean_torque_estimates(b: Any, c: Any, launch: str, s: BaselineSettings,
+def _lean_torque_estimates(b: Any, powertrain: Powertrain, s: BaselineSettings,
                            meas: dict[str, Any], multiplication: Any, ratio_error: Any,
                            shift_estimate: Any, heading_torque: Any) -> tuple[Any, Any, Any]:
     """Torque the launch device delivers to the primary and the belt torque [N m] (signed)
@@ -389,9 +389,16 @@ def _lean_torque_estimates(b: Any, c: Any, launch: str, s: BaselineSettings,
     than the secondary valve's (0.04 s), so a tip-in is clamped before its torque arrives.
     """
     loop = s.optimal_loop
+    # the filters start at the plant's initial speeds (at 0 they would read a spurious
+    # acceleration at t = 0)
+    plant = powertrain.model
+    initial = {**dict(zip(plant.names("state"), plant.default_vector("state"), strict=True)),
+               **plant.evaluate()}
 
     def derivative(name: str, signal: Any, description: str) -> Any:
-        filtered = b.state(name, "rad/s", nominal=100.0, description=description)
+        filtered = b.state(name, "rad/s", nominal=100.0,
+                           start=initial[name.replace("_filtered", "")],
+                           description=description)
         rate = (signal - filtered) / loop.derivative_filter_time
         b.ode(name, rate)
         return rate
@@ -408,6 +415,7 @@ def _lean_torque_estimates(b: Any, c: Any, launch: str, s: BaselineSettings,
         rate = b.state("shift_rate_filtered", "1/s", nominal=1.0,
                        description="low-passed shift-law rate at the measured forces")
         b.ode("shift_rate_filtered", (shift_estimate - rate) / loop.shift_rate_filter_time)
+    c, launch = powertrain.params, powertrain.launch
     j_primary = upstream_inertia(c, launch, 0.0)
     j_engine = upstream_inertia(c, launch, 1.0) - j_primary
     inertia = meas["pump_torque"] + j_engine * dw_e
