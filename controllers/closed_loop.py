@@ -23,7 +23,7 @@ from cvt_casadi.components import engine, hydraulics, torque_converter
 from cvt_casadi.components import variator as var
 from cvt_casadi.components.operating_line import ool_speed_function
 from cvt_casadi.model import Model, compose
-from cvt_casadi.parameters import Parameters, choice, quantity
+from cvt_casadi.parameters import Parameters, quantity
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.prediction import upstream_inertia
 from cvt_casadi.results import SimResult
@@ -81,8 +81,10 @@ CLAMPING_STRATEGIES = ("safety_factor", "optimal", "schedule")
 class OptimalClampingLoop(Parameters):
     """The causal minimal-loss clamping of the closed loop (``clamping_strategy="optimal"``).
 
-    Secondary force: the map's force at the torque the launch device delivers and at the
-    belt torque (:func:`_lean_torque_estimates`), the larger of the two, plus a slip feedback
+    Secondary force: the largest of the map's forces at the torque the launch device
+    delivers, at the belt torque and at the engine's heading torque
+    (:func:`_lean_torque_estimates`), held at its peak (:func:`_peak_hold`), plus a slip
+    feedback
     ``gain * F_map * max(0, tau_slip - threshold)`` with ``tau_slip`` the torque ratio the
     measured slip means on the traction curve (the larger of both pulleys'), so an unmodelled
     torque that drives the belt towards the traction peak raises the clamping.  The primary
@@ -98,16 +100,9 @@ class OptimalClampingLoop(Parameters):
     primary_reserve: float = quantity("N", low=0.0, low_inclusive=True, default=0.0,
                                       description="primary force above its margin "
                                                   "requirement")
-    max_shift_rate: float = quantity("1/s", low=0.0, default=1.5,
-                                     description="bound of the intended shift rate of the "
-                                                 "inertia-torque feedforward")
     derivative_filter_time: float = quantity("s", low=0.0, default=0.02,
                                              description="filter of the measured speeds' "
                                                          "derivatives")
-    shift_rate_source: str = choice(("intended", "model"), default="model",
-                                    description="shift rate of the inertia feedforward: the "
-                                                "ratio loop's intended rate, or the shift "
-                                                "law at the measured forces (low-passed)")
     shift_rate_filter_time: float = quantity("s", low=0.0, default=0.05,
                                              description="low-pass of the model shift rate")
     hold_rise_time: float = quantity("s", low=0.0, default=0.005,
@@ -265,9 +260,9 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     t_safe = clamping_torque(t_prim, inertia_up, dw_p, s.clamping)
     t_clamp, engaging = t_safe, 0.0
     if s.clamping_strategy != "safety_factor":  # engine-shaft balance, measured speeds
-        lean_torques = _lean_torque_estimates(
-            b, powertrain, s, meas, multiplication, i_target - ratio, shift_estimate,
-            engine.steady_torque(throttle, w_e, eng))
+        lean_torques = _lean_torque_estimates(b, powertrain, s, meas, multiplication,
+                                              shift_estimate,
+                                              engine.steady_torque(throttle, w_e, eng))
         width = s.clamping.torque_width
         t_clamp = smooth_abs(lean_torques[0], width)
         for other in lean_torques[1:]:
@@ -285,7 +280,6 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
                               * smooth_step(engaged - 2e-4, 1e-4)
                               * smooth_step(0.98 - engaged, 0.005) * slipping,
                               "-", 1.0, s.optimal_loop)
-    if s.clamping_strategy == "optimal":
         t_clamp = _peak_hold(b, "clamping_torque_held", t_clamp, "N m", 100.0, s.optimal_loop)
     b.output("clamping_torque_estimate", t_clamp, "N m", nominal=100.0)
 
@@ -368,8 +362,8 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
 
 
 def _lean_torque_estimates(b: Any, powertrain: Powertrain, s: BaselineSettings,
-                           meas: dict[str, Any], multiplication: Any, ratio_error: Any,
-                           shift_estimate: Any, heading_torque: Any) -> tuple[Any, Any, Any]:
+                           meas: dict[str, Any], multiplication: Any, shift_estimate: Any,
+                           heading_torque: Any) -> tuple[Any, Any, Any]:
     """Torque the launch device delivers to the primary and the belt torque [N m] (signed)
     for the lean strategies (``clamping_strategy`` "optimal" and "schedule").
 
@@ -380,11 +374,12 @@ def _lean_torque_estimates(b: Any, powertrain: Powertrain, s: BaselineSettings,
     constant ``OptimalClampingLoop.derivative_filter_time``), so the engine's inertia torque
     is seen in every phase: shifts, lock-up and clutch engagement, launch.  The belt torque is
     the delivered torque less ``J_p dw_p/dt`` (pulley and turbine) with
-    ``dw_p/dt = r w_s + i dw_s/dt``: ``r`` the shift rate (``shift_rate_source``: the shift
-    law at the measured forces, low-passed, or the ratio loop's intended rate
-    ``r_max tanh(b (i* - i) / r_max)``) and ``dw_s/dt`` a filtered derivative of the measured
-    secondary speed.  Third: the delivered torque with the torque the engine heads to at
-    the throttle request (``heading_torque``, :func:`~cvt_casadi.components.engine.
+    ``dw_p/dt = r w_s + i dw_s/dt``: ``r`` the shift law's rate at the measured forces,
+    low-passed (``shift_rate_filter_time``), and ``dw_s/dt`` a filtered derivative of the
+    measured secondary speed.  (The ratio loop's intended rate in place of ``r`` missed the
+    real shift rate: 24 s above capacity on the WLTC against 7.8 s with ``r``, at an early
+    stage of this strategy.)  Third: the delivered torque with the torque the engine heads
+    to at the throttle request (``heading_torque``, :func:`~cvt_casadi.components.engine.
     steady_torque`) in place of the measured one: the engine's torque lag (0.11 s) is longer
     than the secondary valve's (0.04 s), so a tip-in is clamped before its torque arrives.
     """
@@ -408,13 +403,9 @@ def _lean_torque_estimates(b: Any, powertrain: Powertrain, s: BaselineSettings,
                       "low-passed engine speed (its derivative)")
     dw_s = derivative("secondary_speed_filtered", w_s,
                       "low-passed secondary speed (its derivative)")
-    if loop.shift_rate_source == "intended":
-        r_max = loop.max_shift_rate
-        rate = r_max * cs.tanh(s.ratio.bandwidth * ratio_error / r_max)
-    else:
-        rate = b.state("shift_rate_filtered", "1/s", nominal=1.0,
-                       description="low-passed shift-law rate at the measured forces")
-        b.ode("shift_rate_filtered", (shift_estimate - rate) / loop.shift_rate_filter_time)
+    rate = b.state("shift_rate_filtered", "1/s", nominal=1.0,
+                   description="low-passed shift-law rate at the measured forces")
+    b.ode("shift_rate_filtered", (shift_estimate - rate) / loop.shift_rate_filter_time)
     c, launch = powertrain.params, powertrain.launch
     j_primary = upstream_inertia(c, launch, 0.0)
     j_engine = upstream_inertia(c, launch, 1.0) - j_primary
