@@ -14,8 +14,9 @@ from cvt_casadi import cycles as cycle_data
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.presets import PassengerCar
 
-from .closed_loop import BaselineSettings, OptimalClampingLoop, closed_loop_with_kpis, run_cycle
+from .closed_loop import BaselineSettings, closed_loop_with_kpis, run_cycle
 from .kpi import cycle_kpis
+from .lean_clamping import OptimalClampingLoop
 from .optimal_clamping import OptimalClampingSettings
 
 #: the figures of the issue's table, per strategy and launch device
@@ -82,7 +83,7 @@ def sensitivity(params: PassengerCar, launch: str, field: str, values: tuple[flo
     """The optimal strategy's KPIs with one setting moved.
 
     ``field``: ``"margin"`` (:class:`~controllers.optimal_clamping.OptimalClampingSettings`)
-    or a field of :class:`~controllers.closed_loop.OptimalClampingLoop`.
+    or a field of :class:`~controllers.lean_clamping.OptimalClampingLoop`.
     """
     loop_fields = {f.name for f in dataclasses.fields(OptimalClampingLoop)}
     if field != "margin" and field not in loop_fields:
