@@ -1,7 +1,7 @@
 """Drive-cycle clamping OCP: the least-loss clamping any causal strategy could reach.
 
-A windowed direct optimal control problem (:class:`cvt_casadi.ocp.OCP`, multiple shooting
-with RK4) over a whole drive cycle.  It chooses both valve pressure commands so that the
+A windowed direct optimal control problem (:class:`cvt_casadi.ocp.OCP`, direct collocation by
+default, RK4 multiple shooting as an option) over a whole drive cycle.  It chooses both valve pressure commands so that the
 energy of the pump, the belt slip and the variator torque losses is minimal, subject to
 
 * no macro-slip at either pulley: ``primary_torque_ratio`` and ``secondary_torque_ratio``
