@@ -19,7 +19,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("cvt_casadi", "controllers")
 CORE = ("cvt_casadi.model", "cvt_casadi.assembly", "cvt_casadi.simulate",
         "cvt_casadi.simulation", "cvt_casadi.linearize", "cvt_casadi.discretize",
-        "cvt_casadi.results", "cvt_casadi._threading", "cvt_casadi._math", "cvt_casadi.units")
+        "cvt_casadi.results", "cvt_casadi._threading", "cvt_casadi._math", "cvt_casadi.units",
+        "cvt_casadi.codegen")
 PHYSICS = ("cvt_casadi.components", "cvt_casadi.parameters", "cvt_casadi.presets",
            "cvt_casadi.powertrain", "cvt_casadi.geometry", "cvt_casadi.signals",
            "cvt_casadi.scenarios", "cvt_casadi.regime")
