@@ -1,8 +1,9 @@
 """Drive-cycle clamping OCP: the least-loss clamping any causal strategy could reach.
 
 A windowed direct optimal control problem (:class:`cvt_casadi.ocp.OCP`, direct collocation by
-default, RK4 multiple shooting as an option) over a whole drive cycle.  It chooses both valve pressure commands so that the
-energy of the pump, the belt slip and the variator torque losses is minimal, subject to
+default, RK4 multiple shooting as an option) over a whole drive cycle.  It chooses both valve
+pressure commands so that the energy of the pump, the belt slip and the variator torque losses
+is minimal, subject to
 
 * no macro-slip at either pulley: ``primary_torque_ratio`` and ``secondary_torque_ratio``
   within ``+-1 / margin`` (``margin_kind="capacity"``, default margin 1.1), or the traction
