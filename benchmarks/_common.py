@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import platform
+import statistics
+import time
 
 
 def environment() -> dict:
@@ -35,3 +37,14 @@ def parse_run_options(doc: str, argv, *, repeats: int, quick_repeats: int, repea
     if count < 1:
         parser.error(f"--repeats = {count} must be >= 1")
     return args, count
+
+
+def median_time(fn, repeats: int, inner: int = 1) -> float:
+    """Median over ``repeats`` of the mean wall time [s] of ``inner`` calls of ``fn()``."""
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        samples.append((time.perf_counter() - start) / inner)
+    return statistics.median(samples)

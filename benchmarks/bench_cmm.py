@@ -12,26 +12,15 @@ model built once) with the fitted (``ide``) and the CMM (``cmm``) shift law, med
 from __future__ import annotations
 
 import json
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import environment, parse_run_options
+from _common import environment, median_time, parse_run_options
 
 from cvt_casadi.components import variator_cmm_table as table
-
-
-def _median_time(func, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def _wltc(repeats: int) -> dict:
@@ -47,7 +36,7 @@ def _wltc(repeats: int) -> dict:
         plant = Powertrain(c)
         model = closed_loop_with_kpis(plant)
         run_cycle(plant, "wltc_class3b", model=model)  # first run: integrators built
-        out[f"{law}_median_s"] = _median_time(
+        out[f"{law}_median_s"] = median_time(
             lambda plant=plant, model=model: run_cycle(plant, "wltc_class3b", model=model),
             repeats)
     out["cmm_over_ide"] = out["cmm_median_s"] / out["ide_median_s"]
@@ -62,19 +51,19 @@ def main(argv=None) -> int:
     ratios = np.geomspace(0.40, 2.50, rows)
     taus = np.linspace(-0.5, 0.8, cols)
     # the table timings are single runs (minutes each); the interpolant's are medians
-    pool = _median_time(lambda: table.generate(ratios=ratios, torque_ratios=taus,
+    pool = median_time(lambda: table.generate(ratios=ratios, torque_ratios=taus,
                                                progress=False), 1)
-    serial = _median_time(lambda: table.generate(ratios=ratios, torque_ratios=taus,
+    serial = median_time(lambda: table.generate(ratios=ratios, torque_ratios=taus,
                                                  executor="serial", progress=False), 1)
     log_k, _ = table.interpolants()
     n_calls = 2000
-    per_call = _median_time(lambda: [log_k(1.1, 0.3) for _ in range(n_calls)],
+    per_call = median_time(lambda: [log_k(1.1, 0.3) for _ in range(n_calls)],
                             repeats) / n_calls
     batch = 100_000
     mapped = log_k.map(batch)
     i = np.random.default_rng(0).uniform(0.45, 2.4, batch)
     t = np.random.default_rng(1).uniform(-0.4, 0.7, batch)
-    per_batch = _median_time(lambda: mapped(i, t), repeats)
+    per_batch = median_time(lambda: mapped(i, t), repeats)
     print(json.dumps({
         "benchmark": "cmm", "environment": environment(), "repeats": repeats,
         "table": {"rows": rows, "cols": cols, "points": rows * cols,

@@ -29,33 +29,22 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-import statistics
 import sys
 import tempfile
 import time
 
 import casadi as cs
 import numpy as np
-from _common import environment
+from _common import environment, median_time
 
 import cvt_casadi as cc
-from controllers.nmpc import RatioNMPC, RatioNMPCSettings
+from controllers.nmpc import RatioNMPC, RatioNMPCSettings, example_step_arguments
 from cvt_casadi import codegen, presets, scenarios
 from cvt_casadi.powertrain import Powertrain
 
 O2 = ("-O2", "-fPIC", "-shared")
 O0 = ("-O0", "-fPIC", "-shared")
 BATCH = 1000
-
-
-def _median_time(fn, repeats: int, inner: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        samples.append((time.perf_counter() - start) / inner)
-    return statistics.median(samples)
 
 
 def _max_rel(python: cs.Function, compiled: cs.Function, args: list) -> float:
@@ -79,16 +68,16 @@ def _build(functions: list, directory: pathlib.Path, name: str, flags) -> tuple:
 def _function_block(f: cs.Function, so, args: list, repeats: int, inner: int,
                     batch: bool) -> dict:
     ext = codegen.load_external(f.name(), so)
-    py_s = _median_time(lambda: f.call(args), repeats, inner)
-    c_s = _median_time(lambda: ext.call(args), repeats, inner)
+    py_s = median_time(lambda: f.call(args), repeats, inner)
+    c_s = median_time(lambda: ext.call(args), repeats, inner)
     out = {"instructions": int(f.n_instructions()) if f.is_a("SXFunction") else None,
            "max_rel_difference": _max_rel(f, ext, args),
            "call_python_s": py_s, "call_c_s": c_s, "python_over_c": py_s / c_s}
     if batch:
         many = [np.repeat(np.asarray(a, float).reshape(-1, 1), BATCH, axis=1) for a in args]
         fm, em = f.map(BATCH), ext.map(BATCH)
-        pm = _median_time(lambda: fm.call(many), repeats, 1)
-        cm = _median_time(lambda: em.call(many), repeats, 1)
+        pm = median_time(lambda: fm.call(many), repeats, 1)
+        cm = median_time(lambda: em.call(many), repeats, 1)
         out.update({"map1000_python_s": pm, "map1000_c_s": cm, "map1000_python_over_c": pm / cm})
     return out
 
@@ -117,18 +106,8 @@ def _nmpc_case(solver: str, horizon: int, substeps: int, directory, repeats: int
     ctrl = RatioNMPC(car, RatioNMPCSettings(horizon=horizon, substeps=substeps, solver=solver,
                                             time_limit=10.0))
     build_s = time.perf_counter() - t0
-    mpc, nlp, m = ctrl.mpc, ctrl.mpc.nlp, ctrl.model
-    x0 = m.vector("state", {"ratio": 1.0, "primary_pressure": 1.5e6,
-                            "secondary_pressure": 1.5e6})
-    u_prev = np.array([1.5e6, 1.5e6])
-    p = m.default_vector("parameter")
-    P = nlp.parameter_vector(x0, u_prev, {"wheel_speed": 100.0, "wheel_acceleration": 0.0,
-                                          "engine_speed": 250.0, "input_torque": 100.0},
-                             {"ratio": 1.1}, p)
-    preview = P[nlp.nx + nlp.nc:P.size - m.np]
-    warm = np.concatenate([nlp.initial_guess(x0, u_prev), np.zeros(nlp.n_g),
-                           np.zeros(nlp.n_w)])
-    cold = [x0, u_prev, preview, p, warm]
+    mpc, nlp = ctrl.mpc, ctrl.mpc.nlp
+    cold, P = example_step_arguments(ctrl)
     warm_args = [*cold[:4], np.array(mpc.function.call(cold)[3]).ravel()]
     f = mpc.function
     out = {"python_build_s": build_s, "n_w": nlp.n_w, "n_g": nlp.n_g,
@@ -143,7 +122,7 @@ def _nmpc_case(solver: str, horizon: int, substeps: int, directory, repeats: int
     pieces = codegen.nlp_functions(mpc.solver)
     c_file, so, g, c = _build(pieces, directory, f"nlp_{solver}", O2 if not quick else O0)
     out["nlp_pieces"] = {"file": _file_block("nlp", c_file, g, c, O2 if not quick else O0)}
-    w = warm[:nlp.n_w]
+    w = cold[4][:nlp.n_w]
     for piece in pieces:
         args = [w, P] + ([1.0, np.ones(nlp.n_g)] if piece.n_in() == 4 else [])
         out["nlp_pieces"][piece.name()] = _function_block(piece, so, args, repeats, 200, False)

@@ -35,7 +35,7 @@ import sys
 import time
 
 import numpy as np
-from _common import environment, parse_run_options
+from _common import environment, median_time, parse_run_options
 
 import cvt_casadi as cc
 from cvt_casadi import presets, scenarios
@@ -64,16 +64,6 @@ def _plants() -> dict:
     }
 
 
-def _median_time(fn, repeats: int, inner: int = 1) -> float:
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        samples.append((time.perf_counter() - start) / inner)
-    return statistics.median(samples)
-
-
 def _plant_block(model, inputs: dict, repeats: int) -> dict:
     u = model.vector("input", inputs)
     p = model.default_vector("parameter")
@@ -100,9 +90,9 @@ def _plant_block(model, inputs: dict, repeats: int) -> dict:
         threaded(X, U, P)
         row = {
             "build_s": statistics.median(builds),
-            "call_us": 1e6 * _median_time(lambda F=F: F(x0, u, p), repeats, inner=50),
-            "map_serial_ms": 1e3 * _median_time(lambda f=serial: f(X, U, P), repeats),
-            "map_thread2_ms": 1e3 * _median_time(lambda f=threaded: f(X, U, P), repeats),
+            "call_us": 1e6 * median_time(lambda F=F: F(x0, u, p), repeats, inner=50),
+            "map_serial_ms": 1e3 * median_time(lambda f=serial: f(X, U, P), repeats),
+            "map_thread2_ms": 1e3 * median_time(lambda f=threaded: f(X, U, P), repeats),
             "error_vs_simulate": float(np.max(np.abs(x_next - x_ref) / nominal)),
         }
         row["thread2_over_serial"] = row["map_thread2_ms"] / row["map_serial_ms"]

@@ -424,3 +424,27 @@ class RatioNMPC:
         clipped = np.clip(ref, *self._ratio_window(w_future))
         self._clipped = bool(np.any(np.abs(clipped - ref) > 1e-9))
         return clipped
+
+
+def example_step_arguments(ctrl: RatioNMPC, *, ratio: float = 1.0, pressure: float = 1.5e6,
+                           reference_ratio: float = 1.1, wheel_speed: float = 100.0,
+                           engine_speed: float = 250.0, input_torque: float = 100.0
+                           ) -> tuple[list, np.ndarray]:
+    """Cold-start arguments ``[x0, u_prev, preview, p, warm]`` of ``ctrl.mpc.function`` at one
+    operating point with constant previews (ratio [-], both pressures and commands [Pa],
+    wheel speed [rad/s], engine speed [rad/s], input torque [N m], reference ratio [-]), and
+    the NLP parameter vector ``P`` they make: for tests and benchmarks of the step Function
+    (e.g. its generated C)."""
+    nlp, m = ctrl.mpc.nlp, ctrl.model
+    x0 = m.vector("state", {"ratio": ratio, "primary_pressure": pressure,
+                            "secondary_pressure": pressure})
+    u_prev = np.array([pressure, pressure])
+    p = m.default_vector("parameter")
+    P = nlp.parameter_vector(x0, u_prev, {"wheel_speed": wheel_speed, "wheel_acceleration": 0.0,
+                                          "engine_speed": engine_speed,
+                                          "input_torque": input_torque},
+                             {"ratio": reference_ratio}, p)
+    preview = P[nlp.nx + nlp.nc:P.size - m.np]
+    warm = np.concatenate([nlp.initial_guess(x0, u_prev), np.zeros(nlp.n_g),
+                           np.zeros(nlp.n_w)])
+    return [x0, u_prev, preview, p, warm], P

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import cvt_casadi as cc
-from controllers.nmpc import RatioNMPC, RatioNMPCSettings
+from controllers.nmpc import RatioNMPC, RatioNMPCSettings, example_step_arguments
 from cvt_casadi import codegen, presets, scenarios
 from cvt_casadi.powertrain import Powertrain
 
@@ -100,18 +100,8 @@ def _nmpc_case(solver: str):
     """The ratio NMPC at N = 5 (one RK4 sub-step) and one step's arguments (cold start)."""
     ctrl = RatioNMPC(CAR, RatioNMPCSettings(horizon=5, substeps=1, solver=solver,
                                             time_limit=10.0))  # no time-out in the comparison
-    mpc, nlp, m = ctrl.mpc, ctrl.mpc.nlp, ctrl.model
-    x0 = m.vector("state", {"ratio": 1.0, "primary_pressure": 1.5e6,
-                            "secondary_pressure": 1.5e6})
-    u_prev = np.array([1.5e6, 1.5e6])
-    p = m.default_vector("parameter")
-    P = nlp.parameter_vector(x0, u_prev, {"wheel_speed": 100.0, "wheel_acceleration": 0.0,
-                                          "engine_speed": 250.0, "input_torque": 100.0},
-                             {"ratio": 1.1}, p)
-    preview = P[nlp.nx + nlp.nc:P.size - m.np]
-    warm = np.concatenate([nlp.initial_guess(x0, u_prev), np.zeros(nlp.n_g),
-                           np.zeros(nlp.n_w)])
-    return mpc, [x0, u_prev, preview, p, warm], P
+    args, P = example_step_arguments(ctrl)
+    return ctrl.mpc, args, P
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "sqp_rti"])
