@@ -2,10 +2,13 @@
 
 The FMU evaluates the model's own Functions (generated C of the same SX graphs), so the only
 difference from ``simulate`` is the integrator: fmpy's CVode (``relative_tolerance`` 1e-8, its
-absolute tolerance scaled by the states' nominals) against our CVODES (rtol = atol = 1e-8 on
-nominal-scaled states) with dense output on different internal steps.  Measured on the bench
-variator over 3 s (ratio 1.0 -> 2.44): state deviation <= 4e-7 of the nominal; with events
-(zero crossing located by each integrator to its own tolerance) <= 4e-6.
+absolute tolerance that times the nominals the FMU reports) against our CVODES (rtol = atol =
+1e-8 on nominal-scaled states), on different internal steps.  Measured on the bench
+variator over 3 s (ratio 1.0 -> 2.44): state deviation <= 4e-7 of the nominal, and it scales
+with the tolerance (1.6e-5 / 3.4e-7 / 4.4e-9 of the primary-speed nominal at 1e-6 / 1e-8 /
+1e-10 on both sides): integrator error, not model error.  Powertrain, 20 s at 30 % throttle
+(0 -> 14 m/s): <= 8e-6 of the nominal (tyre slip), <= 8e-7 for the others.  With events
+(each integrator locates the zero crossing to its own tolerance) <= 4e-6.
 """
 
 from __future__ import annotations
@@ -164,3 +167,18 @@ def test_bad_input_raises_before_generation(bench, tmp_path):
     with pytest.raises(ValueError, match=r"algebraic variables \['z'\]"):
         export_fmu(b.build(), tmp_path / "x.fmu")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_powertrain_fmu_matches_simulate_over_20_s(tmp_path):
+    from cvt_casadi.powertrain import Powertrain
+
+    model = Powertrain(presets.passenger_car()).model
+    path = export_fmu(model, tmp_path / "powertrain.fmu", name="powertrain")
+    inputs = {"throttle": 0.3, "primary_pressure_command": 10e5,
+              "secondary_pressure_command": 20e5}
+    fmu = _run_fmu(path, 20.0, inputs, model.names("state"))
+    ref = simulate(model, fmu["time"], inputs)
+    assert ref["vehicle_speed"][-1] > 10.0  # the car drives off (to 14 m/s)
+    for s in model.states:
+        err = np.max(np.abs(fmu[s.name] - ref[s.name])) / s.nominal
+        assert err < 1e-5, (s.name, err)
