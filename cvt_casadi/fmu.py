@@ -12,13 +12,14 @@ with the system C compiler and zips the FMU.
 What the FMU carries, and what it leaves out
 --------------------------------------------
 * **Events and resets**: each :class:`~cvt_casadi.model.Event` is an FMI 3.0 *event
-  indicator* (``fmi3GetEventIndicators``, declared by ``numberOfEventIndicators``): the
-  importer locates the zero crossing of the indicator, enters Event Mode and calls
-  ``fmi3UpdateDiscreteStates``, in which the FMU applies the event's reset (``reinit`` of the
-  states, evaluated on the values before the event) and asks the importer to re-read the
-  continuous states (``valuesOfContinuousStatesChanged``).  CasADi's wrapper triggers an
-  indicator on every sign change once it has been strictly positive, like
-  :func:`~cvt_casadi.simulate`, which fires from positive to negative only.
+  indicator* (``fmi3GetEventIndicators``, counted in ``numberOfEventIndicators``): the
+  importer locates the zero crossing and calls ``fmi3EnterEventMode``, in which CasADi's
+  wrapper applies the event's reset (the ``reinit`` of the reset states, evaluated on the
+  values at the crossing); ``fmi3UpdateDiscreteStates`` then reports
+  ``valuesOfContinuousStatesChanged`` so that the importer re-reads the states and restarts
+  its integrator.  An indicator triggers when it goes negative after having been above
+  ``1e-6`` (CasADi's wrapper), as :func:`~cvt_casadi.simulate` fires from positive to
+  negative; after an event every indicator must rise above ``1e-6`` again before it can fire.
 * **Terminal events** (``terminal=True``) are left out of the FMU: their indicator is not
   exported and the FMU does not stop the run (FMI's ``terminateSimulation`` flag is not set by
   CasADi's wrapper).  A model with a terminal event is exported with a ``UserWarning``.
@@ -26,6 +27,9 @@ What the FMU carries, and what it leaves out
   and CasADi's wrapper does not solve them either, so a DAE model (``model.nz > 0``) is
   refused with ``ValueError``; export an ODE model (eliminate the algebraic variables).
 * **Bounds** of signals are not exported (``min``/``max``): the FMU does not check them.
+* **Nominals** are written to ``modelDescription.xml``, but CasADi's wrapper returns 1 from
+  ``fmi3GetNominalsOfContinuousStates``, so an importer that scales its absolute tolerance by
+  them (fmpy does) uses ``atol = rtol`` in SI units.
 * Parameters are ``causality="parameter"``, ``variability="tunable"`` (CasADi keeps
   ``"fixed"`` ones as constants); set them before initialisation: ``simulate`` holds them
   constant over a run.

@@ -1,14 +1,15 @@
 """FMU export (issue 14 item 1): the FMU simulated in fmpy against ``cvt_casadi.simulate``.
 
 The FMU evaluates the model's own Functions (generated C of the same SX graphs), so the only
-difference from ``simulate`` is the integrator: fmpy's CVode (``relative_tolerance`` 1e-8, its
-absolute tolerance that times the nominals the FMU reports) against our CVODES (rtol = atol =
-1e-8 on nominal-scaled states), on different internal steps.  Measured on the bench
-variator over 3 s (ratio 1.0 -> 2.44): state deviation <= 4e-7 of the nominal, and it scales
-with the tolerance (1.6e-5 / 3.4e-7 / 4.4e-9 of the primary-speed nominal at 1e-6 / 1e-8 /
-1e-10 on both sides): integrator error, not model error.  Powertrain, 20 s at 30 % throttle
-(0 -> 14 m/s): <= 8e-6 of the nominal (tyre slip), <= 8e-7 for the others.  With events
-(each integrator locates the zero crossing to its own tolerance) <= 4e-6.
+difference from ``simulate`` is the integrator: fmpy's CVode (``relative_tolerance`` 1e-8,
+absolute tolerance 1e-8 times the state nominals the FMU reports, which CasADi's wrapper sets
+to 1) against our CVODES (rtol = atol = 1e-8 on nominal-scaled states), on different steps.
+Measured on the bench variator over 3 s (ratio 1.0 -> 2.44): state deviation <= 4e-7 of the
+nominal, and it scales with the tolerance (1.6e-5 / 3.4e-7 / 4.4e-9 of the primary-speed
+nominal at 1e-6 / 1e-8 / 1e-10 on both sides): integrator error, not model error.
+Powertrain, 20 s at 30 % throttle (0 -> 14 m/s): <= 8e-6 of the nominal (tyre slip), <= 8e-7
+for the other states.  With events (each integrator locates the zero crossing to its own
+tolerance) <= 4e-6.
 """
 
 from __future__ import annotations
