@@ -5,6 +5,8 @@
   ``--controller pi|fuzzy|lqr|nmpc`` picks the ratio law (:mod:`controllers.registry`, one entry
   per controller), ``--clamping safety_factor|optimal`` the clamping strategy.
 * ``cvt-casadi step``: a secondary clamping-force step on the control-oriented variator.
+* ``cvt-casadi export fmu variator_bench|powertrain|closed_loop``: a model as an FMI 3.0 Model
+  Exchange FMU (:func:`cvt_casadi.fmu.export_fmu`).
 
 Contract: bad input ends with exit code 2 and one line on stderr (``cvt-casadi: error: ...``)
 before any solver runs; a solver failure exits 1 and writes the partial result; Ctrl-C exits
@@ -41,6 +43,9 @@ STEP_DURATION_RANGE = (1.0, 600.0)
 #: Figure stems of a cycle run, in the order of :func:`controllers.report.cycle_figures`.
 CYCLE_FIGURES = ("speed", "ratio", "engine_map", "slip", "hydraulics")
 EXIT_USAGE, EXIT_SOLVER, EXIT_INTERRUPT = 2, 1, 130
+#: ``export`` formats and models
+EXPORT_FORMATS = ("fmu",)
+EXPORT_MODELS = ("variator_bench", "powertrain", "closed_loop")
 
 
 class CliError(Exception):
@@ -154,6 +159,20 @@ def _parser() -> argparse.ArgumentParser:
     lo, hi = STEP_DURATION_RANGE
     step.add_argument("--duration", type=_real(lo, hi, "s"), default=3.0,
                       help=f"run length [s], {lo:g} < duration <= {hi:g}")
+    export = sub.add_parser(
+        "export", parents=[common], help="export a model (FMI 3.0 Model Exchange FMU)",
+        description="Export a library model as an FMU (cvt_casadi.fmu.export_fmu: signal "
+                    "names, units, start values, descriptions and parameters in "
+                    "modelDescription.xml; events as FMI event indicators) to "
+                    "<out>/<model>[_<launch>].fmu.")
+    export.add_argument("format", choices=EXPORT_FORMATS, help="export format")
+    export.add_argument("model", choices=EXPORT_MODELS,
+                        help="variator_bench: the variator on a power source; powertrain: the "
+                             "whole car; closed_loop: the car with the baseline controller "
+                             "(inputs: reference speed and acceleration, grade)")
+    export.add_argument("--launch", choices=("torque_converter", "dry_clutch"),
+                        default="torque_converter", help="launch device (powertrain, "
+                                                         "closed_loop)")
     return parser
 
 
@@ -419,6 +438,46 @@ def _run_cycle(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export_model(name: str, launch: str) -> Any:
+    """The library model ``name`` of ``export`` (:data:`EXPORT_MODELS`)."""
+    from .powertrain import Powertrain
+
+    car = presets.passenger_car()
+    if name == "variator_bench":
+        return scenarios.variator_on_power_source(car.variator)
+    if name == "powertrain":
+        return Powertrain(car, launch).model
+    from controllers.closed_loop import closed_loop_with_kpis
+
+    return closed_loop_with_kpis(Powertrain(car, launch))
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    from .fmu import export_fmu
+
+    stem = args.model + ("" if args.model == "variator_bench" else f"_{args.launch}")
+    outputs = _Outputs(args.out, args.force)
+    (path,) = outputs.check([f"{stem}.fmu"])
+    start = time.perf_counter()
+    with _warnings_to_stderr():
+        model = _export_model(args.model, args.launch)
+        try:
+            written = export_fmu(model, path, name=stem)
+        except (ValueError, RuntimeError) as err:
+            raise CliError(f"export failed: {_first_line(err)}", EXIT_SOLVER) from None
+    figures = {"fmu": str(written), "model": model.name, "states": model.nx,
+               "inputs": model.nu, "outputs": model.ny, "parameters": model.np,
+               "events": len(model.events), "size_bytes": Path(written).stat().st_size,
+               "export_time_s": time.perf_counter() - start}
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        print(f"wrote {written} ({figures['states']} states, {figures['inputs']} inputs, "
+              f"{figures['outputs']} outputs, {figures['parameters']} parameters, "
+              f"{figures['events']} events; {figures['export_time_s']:.1f} s)")
+    return 0
+
+
 def _write_all(jobs: Sequence[tuple[Path, Callable[[Path], Any]]], *,
                interrupted: bool = False) -> int:
     """Write the results (most important first); on Ctrl-C say what was written: 130."""
@@ -481,6 +540,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_step(args)
         if args.command == "cycle":
             return _run_cycle(args)
+        if args.command == "export":
+            return _run_export(args)
     except CliError as err:
         print(f"cvt-casadi: error: {err}", file=sys.stderr)
         return err.code

@@ -330,3 +330,31 @@ def test_cycle_clamping_flag_is_refused_where_the_controller_sets_the_valves(tmp
     err = capsys.readouterr().err
     assert "--clamping optimal is not available with --controller nmpc" in err
     assert not any(tmp_path.iterdir())
+
+
+def test_export_fmu_writes_an_fmu_that_fmpy_reads(tmp_path, capsys):
+    import shutil
+
+    fmpy = pytest.importorskip("fmpy", reason="fmpy (dev extra) is needed to read the FMU")
+    from cvt_casadi.fmu import fmi3_include_dir
+
+    if shutil.which("cc") is None or fmi3_include_dir() is None:
+        pytest.skip("no system C compiler or FMI 3.0 headers: the FMU cannot be built")
+    assert main(["export", "fmu", "variator_bench", "--out", str(tmp_path), "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    path = tmp_path / "variator_bench.fmu"
+    assert figures["fmu"] == str(path) and path.stat().st_size > 10_000
+    description = fmpy.read_model_description(str(path), validate=True)
+    names = {v.name for v in description.modelVariables}
+    assert {"ratio", "primary_speed", "secondary_force", "variator_slip"} <= names
+    assert figures["states"] == len(description.derivatives)
+    # a second export does not overwrite without --force
+    assert main(["export", "fmu", "variator_bench", "--out", str(tmp_path)]) == 2
+    assert "--force" in capsys.readouterr().err
+
+
+def test_export_refuses_unknown_models(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["export", "fmu", "engine"])
+    assert info.value.code == 2
+    assert "variator_bench" in capsys.readouterr().err
