@@ -56,6 +56,7 @@ from cvt_casadi.prediction import upstream_inertia
 from cvt_casadi.presets import PassengerCar
 
 from .clamping import ClampingSettings, secondary_force_command
+from .pi import primary_radius
 
 #: kinds of traction margin: torque capacity at the rated mu, or the traction curve's peak
 MARGIN_KINDS = ("capacity", "traction_peak")
@@ -224,10 +225,9 @@ class SteadyClamping:
                     settings: ClampingSettings | None = None) -> np.ndarray:
         v = self.params.variator
         law = settings or ClampingSettings(safety_factor=self.settings.margin, min_force=0.0)
-        r_p = np.array([geometry.radii_from_ratio(float(r), v.belt_length,
-                                                  v.center_distance)[0] for r in i])
+        r_p = primary_radius(i, v)
         f_req = var.clamping_force_for_torque(t, r_p, law.safety_factor, v, law.torque_width)
-        tau = np.clip(np.sign(t) / law.safety_factor, -0.48, 0.78)  # at the margin
+        tau = np.sign(t) / law.safety_factor  # at the margin (the CMM table clamps its range)
         kappa = np.asarray(var.thrust_ratio(i, tau, v), float)
         f_s = np.asarray(secondary_force_command(t, r_p, v, law, kappa), float)
         f_s = np.maximum.reduce([f_s, self._zero_pressure_floor(i, w, kappa), f_req]) * 1.001
@@ -241,11 +241,10 @@ class SteadyClamping:
         t, i, w, _ = _condition_check(torque, ratio, primary_speed, 0.0, self.params)
         law = settings or ClampingSettings()
         v = self.params.variator
-        r_p = np.array([geometry.radii_from_ratio(float(r), v.belt_length,
-                                                  v.center_distance)[0] for r in i])
+        r_p = primary_radius(i, v)
         f_s = np.asarray(secondary_force_command(t, r_p, v, law, 1.0), float)
         for _ in range(20):  # fixed point of kappa(i, tau(F_s)) and F_s(min(1, kappa))
-            tau = np.clip(t / np.asarray(var.torque_capacity(f_s, r_p, v), float), -0.48, 0.78)
+            tau = t / np.asarray(var.torque_capacity(f_s, r_p, v), float)
             kappa = np.asarray(var.thrust_ratio(i, tau, v), float)
             f_s = np.maximum(np.asarray(secondary_force_command(t, r_p, v, law, kappa), float),
                              self._zero_pressure_floor(i, w, kappa))
