@@ -807,12 +807,6 @@ def ocp_size_and_time(launch: str = "torque_converter", cycle: DriveCycle | str 
     return {**out.summary(), "reference_run_s": t_ref}
 
 
-#: the KPIs of the issue's table (controllers.kpi.cycle_kpis names)
-TABLE_KPIS = ("clamping_force_mean_kn", "primary_force_mean_kn", "pump_energy_kj",
-              "slip_energy_kj", "variator_torque_loss_kj", "variator_loss_kj",
-              "fuel_l_per_100km", "time_above_capacity_s", "speed_error_rms_kmh")
-
-
 def replay(powertrain: Powertrain, result: ClampingOCPResult,
            cycle: DriveCycle | str = "wltc_class3b", *, output_step: float = 0.05,
            model: Any = None, guard: int = 0) -> Any:
@@ -836,14 +830,14 @@ def replay(powertrain: Powertrain, result: ClampingOCPResult,
 def replay_kpis(powertrain: Powertrain, result: ClampingOCPResult,
                 cycle: DriveCycle | str = "wltc_class3b", *,
                 output_step: float = 0.05, guard: int = 0) -> dict[str, float]:
-    """The issue's table row of the replay (:data:`TABLE_KPIS` of
+    """The issue's table row of the replay (:data:`~controllers.kpi.CLAMPING_KPIS` of
     :func:`controllers.kpi.cycle_kpis`) and its wall time ``replay_wall_s`` [s]."""
-    from .kpi import cycle_kpis
+    from .kpi import CLAMPING_KPIS, cycle_kpis
 
     t0 = time.perf_counter()
     res = replay(powertrain, result, cycle, output_step=output_step, guard=guard)
     kpis = cycle_kpis(res, powertrain.params.engine)
-    return {**{k: float(kpis[k]) for k in TABLE_KPIS},
+    return {**{k: float(kpis[k]) for k in CLAMPING_KPIS},
             "replay_wall_s": time.perf_counter() - t0}
 
 

@@ -1,8 +1,8 @@
 """Clamping strategies side by side on a drive cycle, and the sensitivity to their settings.
 
 :func:`compare_strategies` runs the closed loop with each clamping strategy and returns the
-issue 12 table (:data:`TABLE_KEYS`); :func:`sensitivity` moves one setting of the optimal
-strategy (an assumed value) and reports how far the table moves.
+issue 12 table (:data:`controllers.kpi.CLAMPING_KPIS` and more); :func:`sensitivity` moves
+one setting of the optimal strategy (an assumed value) and reports how far the table moves.
 """
 
 from __future__ import annotations
@@ -18,11 +18,6 @@ from .closed_loop import BaselineSettings, closed_loop_with_kpis, run_cycle
 from .kpi import cycle_kpis
 from .lean_clamping import OptimalClampingLoop
 from .optimal_clamping import OptimalClampingSettings
-
-#: the figures of the issue's table, per strategy and launch device
-TABLE_KEYS = ("clamping_force_mean_kn", "primary_force_mean_kn", "pump_energy_kj",
-              "variator_loss_kj", "fuel_l_per_100km", "time_above_capacity_s",
-              "speed_error_rms_kmh")
 
 
 def _cycle(cycle: Any, t_end: float | None) -> cycle_data.DriveCycle:

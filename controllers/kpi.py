@@ -20,6 +20,10 @@ KPI_INTEGRALS = {
     "variator_output_energy": "variator_output_power", "slip_energy": "variator_slip_loss",
     "fuel_energy": "fuel_power", "engine_energy": "engine_power",
 }
+#: the clamping figures of issue 12's table (keys of :func:`cycle_kpis`)
+CLAMPING_KPIS = ("clamping_force_mean_kn", "primary_force_mean_kn", "pump_energy_kj",
+                 "slip_energy_kj", "variator_torque_loss_kj", "variator_loss_kj",
+                 "fuel_l_per_100km", "time_above_capacity_s", "speed_error_rms_kmh")
 DRIVING_SPEED = 0.5  # m/s: samples above this count as driving for the slip statistics
 
 
