@@ -267,11 +267,30 @@ _TRANSIENT_PER_PULLEY: tuple[tuple, ...] = (
     ("belt_acceleration_uncoupled", "rad/s^2", 1.0, "v dw/dt without inertial coupling"),
     ("tension_gradient", "N/rad", 1.0, "dT/dtheta"),
     ("compression_gradient", "N/rad", 1.0, "dQ/dtheta"),
+    # belt closure (components/variator_belt.py)
+    ("shift_speed", "-", 0.01, "w = R_dot / (omega R): shift speed per pulley surface speed"),
+    ("wedge_centre", "rad", 1.0, "theta_c: centre of the Sattler wedge expansion"),
+    ("tangential_slip", "-", 0.01, "u = (V - omega R) / (omega R) at the wrap entry"),
+    ("entry_pull", "N", 1e4, "belt pull F = T - Q where the belt enters the wrap"),
+    ("exit_pull", "N", 1e4, "belt pull F = T - Q where the belt leaves the wrap"),
+    ("sliding_loss", "W", 1e3, "belt-pulley friction power on the wrap"),
+    ("deformation_loss", "W", 1e2, "part of the sliding loss due to the pulley deformation"),
+    ("deformation_torque", "N m", 1.0, "drag torque of the deformation sliding on the pulley"),
+    ("min_pressure", "N", 1e4, "smallest normal force per radian on the wrap"),
+    ("axial_force_demand", "N", 1e4, "axial force the wrap needs at the current state"),
 )
 _TRANSIENT: tuple[tuple, ...] = (
     ("belt_length", "m", 1.0, "belt pitch length from the radii"),
     ("forced_steady_state", "-", 1.0, "1 after a radius limit: radii frozen"),
     ("phase", "-", 1.0, "0 lag/stick, 1 shift, 2 forced steady state"),
+    ("belt_speed", "m/s", 10.0, "belt speed V (belt closure: one speed for band and elements)"),
+    ("band_tension", "N", 1e4, "uniform band tension T (belt closure)"),
+    ("belt_tangential_acceleration", "m/s^2", 100.0, "dV/dt of the belt (belt closure)"),
+    ("dissipated_power", "W", 1e3, "power dissipated by friction in the variator"),
+    ("kinetic_energy_rate", "W", 1e3, "d/dt of the kinetic energy of pulleys and belt"),
+    ("actuator_power", "W", 1e2, "power of the axial forces on the moving sheaves"),
+    ("power_balance_residual", "W", 1e2,
+     "input + actuator - output - dissipated power - d(kinetic energy)/dt"),
     *((f"{side}_{q}", unit, nominal, f"{side}: {text}")
       for side in ("primary", "secondary")
       for q, unit, nominal, text in _TRANSIENT_PER_PULLEY),

@@ -89,6 +89,7 @@ from scipy import optimize
 from scipy.integrate import cumulative_trapezoid
 
 from .. import geometry
+from .._math import backend
 from ..parameters import CMMParams
 
 SCAN_POINTS = 161
@@ -112,31 +113,53 @@ def sattler_factor(sheave_half_angle: float) -> float:
     return (1.0 + math.cos(sheave_half_angle) ** 2) / math.sin(2.0 * sheave_half_angle)
 
 
-def _q(cos_psi: Any, beta: float) -> Any:
-    return np.sqrt(1.0 + (math.tan(beta) * cos_psi) ** 2)
+def wrap_laws(cos_psi: Any, sin_psi: Any, friction_coefficient: Any,
+              sheave_half_angle: float) -> tuple[Any, Any, Any]:
+    """The local laws of eqs. 2.26-2.27 and the axial factor, from the sliding direction.
+
+    ``cos_psi``, ``sin_psi`` are the direction cosines of the sliding velocity (radial,
+    tangential; their squares may sum to less than 1 where a regularised Coulomb law scales
+    the friction down near zero sliding).  Returns ``(rate, pressure, axial)``:
+    ``d ln(kappa) / d theta = mu sin(psi) / (Q sin(b0) - mu cos(psi))`` (2.26),
+    ``p~ / kappa = Q / (2 (Q sin(b0) - mu cos(psi)))`` (2.27) and the axial force per unit
+    side pressure ``cos(b0) + mu tan(b0) cos(psi) / Q``, with ``Q = sqrt(1 + tan^2(b0)
+    cos^2(psi)) = 1 / cos(beta_s)``.  Floats, NumPy arrays or CasADi symbols.
+    """
+    mu, beta = friction_coefficient, sheave_half_angle
+    q = sliding_plane_factor(cos_psi, beta)
+    wedge = q * math.sin(beta) - mu * cos_psi
+    return (mu * sin_psi / wedge, q / (2.0 * wedge),
+            math.cos(beta) + mu * math.tan(beta) * cos_psi / q)
+
+
+def sliding_plane_factor(cos_psi: Any, sheave_half_angle: float) -> Any:
+    """``Q = sqrt(1 + tan^2(b0) cos^2(psi)) = 1 / cos(beta_s)`` [-] (seed 003, eq. 2.26).
+
+    The sliding speed in the sheave surface is ``Q`` times its projection on the belt plane;
+    the friction's tangential share is ``sin(psi) / Q``.
+    """
+    m = backend(cos_psi)
+    return m.sqrt(1.0 + (math.tan(sheave_half_angle) * cos_psi) ** 2)
+
+
+def _laws(psi: Any, params: CMMParams) -> tuple[Any, Any, Any]:
+    return wrap_laws(np.cos(psi), np.sin(psi), params.friction_coefficient,
+                     params.sheave_half_angle)
 
 
 def friction_rate(psi: Any, params: CMMParams) -> Any:
     """``d ln(kappa) / d theta`` of eq. 2.26 at sliding angle ``psi`` [rad] [-]."""
-    mu, beta = params.friction_coefficient, params.sheave_half_angle
-    c, s = np.cos(psi), np.sin(psi)
-    q = _q(c, beta)
-    return mu * s / (q * math.sin(beta) - mu * c)
+    return _laws(psi, params)[0]
 
 
 def pressure_factor(psi: Any, params: CMMParams) -> Any:
     """``p~ / kappa`` of eq. 2.27 [-]."""
-    mu, beta = params.friction_coefficient, params.sheave_half_angle
-    c = np.cos(psi)
-    q = _q(c, beta)
-    return q / (2.0 * (q * math.sin(beta) - mu * c))
+    return _laws(psi, params)[1]
 
 
 def axial_factor(psi: Any, params: CMMParams) -> Any:
     """Axial force on the sheave per unit side pressure: ``cos b0 + mu tan b0 cos psi / Q``."""
-    mu, beta = params.friction_coefficient, params.sheave_half_angle
-    c = np.cos(psi)
-    return math.cos(beta) + mu * math.tan(beta) * c / _q(c, beta)
+    return _laws(psi, params)[2]
 
 
 def separated_sliding_angle(driving: bool, params: CMMParams) -> float:
@@ -157,18 +180,27 @@ def separated_sliding_angle(driving: bool, params: CMMParams) -> float:
     return optimize.brentq(lambda x: friction_rate(x, params) - target, lo, hi, xtol=1e-15)
 
 
-def kinematics(theta: Any, theta_c: float, sliding_start: Any, shift: float,
-               params: CMMParams, start: float = 0.0) -> tuple[Any, Any]:
+def sliding_field(theta: Any, theta_c: Any, sliding_start: Any, shift: Any,
+                  deformation: Any, start: float = 0.0) -> tuple[Any, Any]:
     """Radial and tangential sliding ``(v_r, v_t)`` per ``omega R`` along the wrap [-].
 
-    ``sliding_start`` is ``u = omega_s / omega`` at ``theta = start``; ``shift`` is ``w =
-    Rdot / (omega R)`` (eqs. 2.25, 2.29 in un-normalised form).
+    Eqs. 2.25 and 2.29 in un-normalised form: ``v_r = w + d sin(theta - theta_c)``,
+    ``v_t = u - w (theta - start) + d (cos(theta - theta_c) - cos(start - theta_c))`` with
+    ``u = sliding_start`` at ``theta = start``, ``w = shift`` and ``d = deformation``
+    (``a Delta``, :func:`sattler_factor`).  Floats, NumPy arrays or CasADi symbols.
     """
-    d = sattler_factor(params.sheave_half_angle) * params.deformation_amplitude
-    v_r = shift + d * np.sin(theta - theta_c)
+    m = backend(theta, theta_c, sliding_start, shift)
+    v_r = shift + deformation * m.sin(theta - theta_c)
     v_t = (sliding_start - shift * (theta - start)
-           + d * (np.cos(theta - theta_c) - np.cos(start - theta_c)))
+           + deformation * (m.cos(theta - theta_c) - m.cos(start - theta_c)))
     return v_r + 0.0 * v_t, v_t
+
+
+def kinematics(theta: Any, theta_c: float, sliding_start: Any, shift: float,
+               params: CMMParams, start: float = 0.0) -> tuple[Any, Any]:
+    """:func:`sliding_field` with ``d = a Delta`` of ``params`` [-]."""
+    d = sattler_factor(params.sheave_half_angle) * params.deformation_amplitude
+    return sliding_field(theta, theta_c, sliding_start, shift, d, start)
 
 
 # --------------------------------------------------------------------------- one pulley

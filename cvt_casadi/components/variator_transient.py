@@ -182,7 +182,8 @@ def _floored_rate(rate: Any, value: Any, params: TransientVariatorParams) -> Any
     return rate * (up + (1.0 - up) * m.tanh(m.fmax(value, 0.0) / params.force_floor_width))
 
 
-def _check_inputs(params: TransientVariatorParams, case: TransientCase, mode: str) -> None:
+def check_inputs(params: TransientVariatorParams, case: TransientCase, mode: str) -> None:
+    """Raise ValueError for an unknown mode, a self-locking wedge or radii out of range."""
     if mode not in MODES:
         hint = (f" (renamed to {_RENAMED_MODES[mode]!r})" if mode in _RENAMED_MODES else "")
         raise ValueError(f"mode = {mode!r} is not allowed{hint}: must be one of {list(MODES)}")
@@ -278,7 +279,7 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     ValueError
         Unknown mode, a self-locking wedge, or initial radii outside the limits.
     """
-    _check_inputs(params, case, mode)
+    check_inputs(params, case, mode)
     p = params
     a, beta = p.center_distance, p.sheave_half_angle
     m_belt = p.band_mass_per_length + p.element_mass_per_length

@@ -52,10 +52,23 @@ class TransientVariatorParams(Parameters):
                                           description="guard: lambda_2 must stay above this")
     speed_floor: float = quantity("rad/s", low=0.0, high=100.0, default=1.0,
                                   description="guard: a pulley slower than this has stalled")
+    deformation_amplitude: float = quantity(
+        "rad", low=0.0, high=0.05, low_inclusive=True, default=1e-3,
+        description="belt closure: Sattler amplitude Delta of the groove-angle sinusoid "
+                    "(seed 003 eq. 2.8, 'Delta ~ 1e-3'); sets the creep shift speed")
+    wedge_lag_angle: float = quantity(
+        "rad", low=0.0, high=10.0, default=0.1,
+        description="belt closure: the wedge centre follows the pressure resultant within "
+                    "this pulley rotation (assumption: a fast lag that picks the stable root)")
+    wrap_nodes: int = quantity("-", low=2, high=2000, default=16,
+                               description="belt closure: intervals of each wrap's grid")
     slip_parameter_band: tuple[float, float] = (0.05, 5.0)
     """Guard: a slip parameter outside this band means gross slip (transmission lost)."""
 
     def _check_relations(self) -> None:
+        if int(self.wrap_nodes) != self.wrap_nodes:
+            raise ValueError(f"TransientVariatorParams.wrap_nodes = {self.wrap_nodes!r} must "
+                             "be an integer in [2, 2000]")
         band = self.slip_parameter_band
         if (not isinstance(band, (tuple, list)) or len(band) != 2
                 or any(as_real(v) is None for v in band)
