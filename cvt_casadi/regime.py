@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .components.variator_transient import initial_state, transient_variator_model
+from .components import variator_belt
+from .components.variator_transient import CLOSURES, initial_state, transient_variator_model
 from .parameters import TransientCase, TransientVariatorParams
 from .results import SimulationError
 from .simulate import simulate
@@ -31,19 +32,44 @@ __all__ = ["OperatingRegime", "operating_regime", "ratio_family", "run_constant_
 
 
 @functools.lru_cache(maxsize=8)
-def _model(params: TransientVariatorParams, case: TransientCase):
+def _model(params: TransientVariatorParams, case: TransientCase, closure: str):
     """The secondary-force model, built once per worker process."""
-    return transient_variator_model(params, case, "secondary_force")
+    return transient_variator_model(params, case, "secondary_force", closure=closure)
+
+
+@functools.lru_cache(maxsize=8)
+def _held_force(params: TransientVariatorParams, case: TransientCase) -> float:
+    """The belt closure's held primary force of the base case [N] (one per map)."""
+    return variator_belt.initial_conditions(params, case, settled=False)["primary_force"]
+
+
+def _start(params: TransientVariatorParams, base: TransientCase, case: TransientCase,
+           closure: str, states: list[str]) -> tuple[dict[str, float], dict[str, float]]:
+    """Initial states and model parameters for one run of ``case``.
+
+    The belt closure holds the primary force of the ``base`` case in every run (a constant
+    primary, the constant secondary force of the run) and starts from the case's own state
+    (seed 000's ``main.m``: both belt speeds at the slip parameter ``v``).
+    """
+    if closure == "tracked_element":
+        return initial_state(params, case), {}
+    force = _held_force(params, base)
+    start = variator_belt.initial_conditions(params, case, settled=False, primary_force=force)
+    return ({k: v for k, v in start.items() if k in states},
+            {variator_belt.HELD_FORCE: force})
 
 
 def run_constant_force(params: TransientVariatorParams, case: TransientCase,
                        secondary_force: float, input_torque: float, load_torque: float,
                        duration: float = 0.1, rtol: float = 1e-6,
-                       output_step: float = 5e-4) -> dict[str, Any]:
+                       output_step: float = 5e-4, closure: str = "belt") -> dict[str, Any]:
     """One constant-``Fz2`` run; returns whether torque was transmitted for the whole run.
 
     The force acts from ``t = 0`` and the initial state is the consistent one for that force
-    (:func:`~cvt_casadi.components.variator_transient.initial_state`), as in the thesis.
+    and loading (:func:`~cvt_casadi.components.variator_belt.initial_conditions` with the
+    primary force of ``case`` held, from the case's own slip state;
+    :func:`~cvt_casadi.components.variator_transient.initial_state` for
+    ``closure="tracked_element"``), as in the thesis.
 
     Returns
     -------
@@ -51,14 +77,19 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
         ``transmits`` (bool), ``status``, ``t_end`` [s], ``final_ratio`` [-] (geometric ratio
         at the end of the run, or where it stopped), ``forced_steady_state`` (bool).
     """
-    model = _model(params, case)
+    if closure not in CLOSURES:
+        raise ValueError(f"closure = {closure!r} is not allowed: must be one of {list(CLOSURES)}")
+    model = _model(params, case, closure)
     t = np.linspace(0.0, duration, max(round(duration / output_step), 2) + 1)
     inputs = {"secondary_force_command": secondary_force, "input_torque": input_torque,
               "load_torque": load_torque}
-    # as in the thesis, the force acts from t = 0 and the initial band tension follows it
-    x0 = initial_state(params, case.replace(secondary_force=secondary_force))
+    # as in the thesis, the force acts from t = 0 and the initial state follows it
+    x0, held = _start(params, case, case.replace(secondary_force=secondary_force,
+                                              input_torque=input_torque,
+                                              load_torque=load_torque), closure,
+                          model.names("state"))
     try:
-        res = simulate(model, t, inputs=inputs, x0=x0, rtol=rtol, atol=rtol)
+        res = simulate(model, t, inputs=inputs, x0=x0, params=held, rtol=rtol, atol=rtol)
         status = res.status
     except SimulationError as err:
         res, status = err.partial, f"solver failure: {err.reason}"
@@ -73,14 +104,16 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
 
 def _regime_point(params: TransientVariatorParams, case: TransientCase, input_torque: float,
                   load_torque: float, force_range: tuple[float, float], n_scan: int,
-                  rel_tol: float, duration: float, rtol: float) -> dict[str, Any]:
+                  rel_tol: float, duration: float, rtol: float, closure: str
+                  ) -> dict[str, Any]:
     """Scan and bisect the band of constant ``Fz2`` that transmits torque at one load."""
     def transmits(force: float) -> bool:
         return run_constant_force(params, case, force, input_torque, load_torque, duration,
-                                  rtol)["transmits"]
+                                  rtol, closure=closure)["transmits"]
 
     forces = np.geomspace(force_range[0], force_range[1], n_scan)
-    scan = [run_constant_force(params, case, f, input_torque, load_torque, duration, rtol)
+    scan = [run_constant_force(params, case, f, input_torque, load_torque, duration, rtol,
+                               closure=closure)
             for f in forces]
     ok = [s["transmits"] for s in scan]
     point = {"input_torque": input_torque, "load_torque": load_torque,
@@ -199,7 +232,7 @@ def operating_regime(params: TransientVariatorParams, case: TransientCase,
                      input_torques: Any, load_torques: Any, *, duration: float = 0.1,
                      force_range: tuple[float, float] = (2e3, 4e5), n_scan: int = 6,
                      rel_tol: float = 0.05, rtol: float = 1e-6, executor: Any = None,
-                     progress: bool | None = None) -> OperatingRegime:
+                     progress: bool | None = None, closure: str = "belt") -> OperatingRegime:
     """Minimum and maximum constant ``Fz2`` that transmit torque, over ``(T_in, T_load)``.
 
     Parameters
@@ -223,6 +256,9 @@ def operating_regime(params: TransientVariatorParams, case: TransientCase,
         Where the points run (see :func:`cvt_casadi.sweep.sweep`).
     progress : bool, optional
         Progress bar on stderr.
+    closure : {"belt", "tracked_element"}
+        Transient model (see
+        :func:`~cvt_casadi.components.variator_transient.transient_variator_model`).
 
     Returns
     -------
@@ -240,7 +276,8 @@ def operating_regime(params: TransientVariatorParams, case: TransientCase,
     if not duration > 0:
         raise ValueError(f"duration = {duration!r} s is out of range: must be > 0")
     task = functools.partial(_regime_point, params, case, force_range=(lo, hi),
-                             n_scan=int(n_scan), rel_tol=rel_tol, duration=duration, rtol=rtol)
+                             n_scan=int(n_scan), rel_tol=rel_tol, duration=duration, rtol=rtol,
+                             closure=closure)
     result = sweep(task, grid(input_torque=t_in.tolist(), load_torque=t_load.tolist()),
                    executor=executor, progress=progress, description="operating regime")
     shape = (t_in.size, t_load.size)
@@ -257,8 +294,8 @@ def operating_regime(params: TransientVariatorParams, case: TransientCase,
 
 def ratio_family(params: TransientVariatorParams, case: TransientCase, *,
                  secondary_forces: Any = None, load_torques: Any = None,
-                 duration: float = 0.1, rtol: float = 1e-6, executor: Any = None
-                 ) -> list[dict[str, Any]]:
+                 duration: float = 0.1, rtol: float = 1e-6, executor: Any = None,
+                 closure: str = "belt") -> list[dict[str, Any]]:
     """Final geometric ratio vs constant ``Fz2`` (Fig. 29) or vs ``T_load`` (Fig. 30).
 
     Give exactly one of ``secondary_forces`` [N] (at the case's loading) or
@@ -275,6 +312,6 @@ def ratio_family(params: TransientVariatorParams, case: TransientCase, *,
         fixed = {"input_torque": case.input_torque,
                  "secondary_force": case.secondary_force}
     task = functools.partial(run_constant_force, params, case, duration=duration, rtol=rtol,
-                             **fixed)
+                             closure=closure, **fixed)
     result = sweep(task, points, executor=executor, description="ratio family")
     return [{**p.point, **(p.value or {}), "error": p.error} for p in result.points]

@@ -19,7 +19,8 @@ PUSH = presets.push_belt_transient()
 
 
 def _run(preset, mode="secondary_force", t_end=0.1, step=2e-4, rtol=1e-6, **inputs):
-    model = transient_variator_model(preset.variator, preset.case, mode)
+    model = transient_variator_model(preset.variator, preset.case, mode,
+                                     closure="tracked_element")
     t = np.linspace(0.0, t_end, round(t_end / step) + 1)
     return model, cc.simulate(model, t, inputs=inputs, rtol=rtol, atol=rtol)
 
@@ -96,7 +97,8 @@ def _quasi_static_rate(res, k, params):
 
 def test_small_sheave_mass_and_radial_inertia_recover_the_quasi_static_balance():
     params = PUSH.variator.replace(sheave_mass=1.5e-3, radial_inertia_factor=1e-3)
-    model = transient_variator_model(params, PUSH.case, "secondary_force")
+    model = transient_variator_model(params, PUSH.case, "secondary_force",
+                                     closure="tracked_element")
     res = cc.simulate(model, np.linspace(0.0, 0.02, 41), rtol=1e-9, atol=1e-9)
     assert res.status == "completed"
     checked = 0
@@ -133,7 +135,8 @@ def test_every_signal_is_in_the_vocabulary_with_its_unit():
     from cvt_casadi import signals
 
     for mode in vt.MODES:
-        model = transient_variator_model(PUSH.variator, PUSH.case, mode)
+        model = transient_variator_model(PUSH.variator, PUSH.case, mode,
+                                         closure="tracked_element")
         for sig in model.signals.values():
             assert sig.unit == signals.spec(sig.name).unit, sig.name
         assert not any(n.startswith(("driver_", "driven_")) for n in model.signals)
@@ -159,7 +162,7 @@ def test_more_driver_force_upshifts_in_force_input_mode():
 
 def test_operating_regime_small_grid():
     reg = cc.operating_regime(THESIS.variator, THESIS.case, [100.0, 200.0], [100.0],
-                              executor="serial")
+                              executor="serial", closure="tracked_element")
     assert reg.failed == ()
     # T_in = 200 N m transmits for a finite band of Fz2; at 100 N m no force in range does
     assert reg.transmits[1, 0] and not reg.transmits[0, 0]
@@ -167,9 +170,11 @@ def test_operating_regime_small_grid():
     assert np.isnan(reg.min_force[0, 0]) and np.isnan(reg.max_force[0, 0])
     point = reg.sweep.points[1].value
     inside = cc.regime.run_constant_force(THESIS.variator, THESIS.case,
-                                          1.2 * reg.min_force[1, 0], 200.0, 100.0)
+                                          1.2 * reg.min_force[1, 0], 200.0, 100.0,
+                                          closure="tracked_element")
     outside = cc.regime.run_constant_force(THESIS.variator, THESIS.case,
-                                           0.8 * reg.min_force[1, 0], 200.0, 100.0)
+                                           0.8 * reg.min_force[1, 0], 200.0, 100.0,
+                                           closure="tracked_element")
     assert inside["transmits"] and not outside["transmits"]
     assert point["runs"] > len(point["scan_forces"])  # bisection ran
     fig = reg.plot()
@@ -179,11 +184,11 @@ def test_operating_regime_small_grid():
 def test_ratio_families():
     forces = [2e4, 1e5]
     rows = cc.ratio_family(PUSH.variator, PUSH.case, secondary_forces=forces,
-                           executor="serial")
+                           executor="serial", closure="tracked_element")
     assert [r["secondary_force"] for r in rows] == forces
     assert rows[1]["final_ratio"] > rows[0]["final_ratio"]  # more Fz2: lower gear
     rows = cc.ratio_family(PUSH.variator, PUSH.case, load_torques=[50.0, 100.0],
-                           executor="serial")
+                           executor="serial", closure="tracked_element")
     assert all(np.isfinite(r["final_ratio"]) for r in rows)
     with pytest.raises(ValueError, match="exactly one"):
         cc.ratio_family(PUSH.variator, PUSH.case)
@@ -208,6 +213,9 @@ def test_ratio_families():
         (lambda: cc.operating_regime(PUSH.variator, PUSH.case, [], [1.0]), "input_torques"),
         (lambda: cc.operating_regime(PUSH.variator, PUSH.case, [1.0], [1.0],
                                      force_range=(5.0, 1.0)), "force_range"),
+        (lambda: transient_variator_model(PUSH.variator, PUSH.case, closure="rigid"),
+         "closure"),
+        (lambda: PUSH.variator.replace(wrap_nodes=7.5), "wrap_nodes"),
     ],
 )
 def test_bad_input_raises_value_error(build, match):
@@ -216,6 +224,7 @@ def test_bad_input_raises_value_error(build, match):
 
 
 def test_negative_force_command_is_rejected_before_solving():
-    model = transient_variator_model(PUSH.variator, PUSH.case, "secondary_force")
+    model = transient_variator_model(PUSH.variator, PUSH.case, "secondary_force",
+                                     closure="tracked_element")
     with pytest.raises(ValueError, match="secondary_force_command"):
         cc.simulate(model, [0.0, 0.01], inputs={"secondary_force_command": -5.0})

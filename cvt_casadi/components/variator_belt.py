@@ -68,6 +68,7 @@ primary force).
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -82,10 +83,8 @@ from .variator_cmm import sattler_factor, sliding_field, sliding_plane_factor, w
 MODES = ("secondary_force", "primary_speed", "forces")
 SIDES = ("primary", "secondary")
 SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |R_s dot| above this counts as "shift" in the phase output
-#: a sliding front of the deformation field is spread over at least this many grid steps
-FRONT_NODES = 2.0
-#: largest residual of a settled start (slip rates [1/s], angles [rad], force / Fz2 [-])
-SETTLE_TOLERANCE = 1e-6
+#: parameter name of the primary force held in Modes A and B
+HELD_FORCE = "case.primary_force"
 
 
 def _trapezoid(values: Any, step: Any) -> Any:
@@ -133,9 +132,10 @@ def pulley_wrap(radius: Any, speed: Any, belt_speed: Any, shift: Any, theta_c: A
     # R_dot theta (belt_speed is the speed where it enters this wrap)
     v_r, v_t = sliding_field(theta, theta_c, slip, shift, d)
     v_r_def, v_t_def = sliding_field(theta, theta_c, 0.0, 0.0, d)
-    # regularisation: the physical width, and at least FRONT_NODES grid steps for a sliding
-    # front of the deformation field, so that the node values are smooth in the unknowns
-    eps2 = (params.sliding_speed_width / surface) ** 2 + (FRONT_NODES * step * d) ** 2
+    # regularisation: the sliding speed width, and a front of the deformation sliding spread
+    # over sliding_front_width of wrap (grid-independent, so the grid converges to one model)
+    eps2 = ((params.sliding_speed_width / surface) ** 2
+            + (params.sliding_front_width * d) ** 2)
     norm = cs.sqrt(v_r**2 + v_t**2 + eps2)
     cos_psi, sin_psi = v_r / norm, v_t / norm
     rate, pressure, axial = wrap_laws(cos_psi, sin_psi, mu, beta)
@@ -329,75 +329,104 @@ def _initial_speeds(case: TransientCase, mode: str) -> tuple[float, float, float
     return w1, w2, v * w2 * r2
 
 
+_STATE_KEYS = ("primary_radius", "secondary_radius", "primary_speed", "secondary_speed",
+               "belt_speed", "forced_steady_state", "primary_radial_speed",
+               "primary_wedge_centre", "secondary_wedge_centre")
+_INPUT_KEYS = ("input_torque", "load_torque", "primary_speed", "primary_force",
+               "secondary_force")
+
+
+@functools.lru_cache(maxsize=16)
+def _centre_map(params: TransientVariatorParams, mode: str) -> Any:
+    """``(states, inputs) -> (pressure resultants [rad], primary force demand [N])``."""
+    xs = cs.SX.sym("x", len(_STATE_KEYS))
+    us = cs.SX.sym("u", len(_INPUT_KEYS))
+    eq = equations(params, mode, dict(zip(_STATE_KEYS, cs.vertsplit(xs), strict=True)),
+                   dict(zip(_INPUT_KEYS, cs.vertsplit(us), strict=True)))
+    centres = cs.vertcat(*(wedge_centre(eq["wraps"][side][0]) for side in SIDES))
+    return cs.Function("wedge_centre_map", [cs.vertcat(xs, us)],
+                       [centres, eq["primary_axial_force_demand"]])
+
+
+#: length of the settling run of :func:`_settle` [s] (the slip and sheave transients of the
+#: belt closure decay within microseconds)
+SETTLE_TIME = 5e-3
+
+
+@functools.lru_cache(maxsize=16)
+def _settle_integrator(params: TransientVariatorParams, mode: str) -> tuple[Any, list[str]]:
+    """CVODES over :data:`SETTLE_TIME` of the belt closure's own equations, built once.
+
+    States: those of the model without the actuator lags (forces are parameters).
+    """
+    names = [k for k in _STATE_KEYS if k != "forced_steady_state"
+             and not (mode == "primary_speed" and k == "primary_speed")]
+    xs, us = cs.SX.sym("x", len(names)), cs.SX.sym("u", len(_INPUT_KEYS))
+    x = {**dict(zip(names, cs.vertsplit(xs), strict=True)), "forced_steady_state": 0.0}
+    u = dict(zip(_INPUT_KEYS, cs.vertsplit(us), strict=True))
+    eq = equations(params, mode, x, u)
+    ode = cs.vertcat(*(eq[f"d_{k}"] for k in names))
+    integ = cs.integrator("settle", "cvodes", {"x": xs, "p": us, "ode": ode}, 0.0,
+                          SETTLE_TIME, {"abstol": 1e-10, "reltol": 1e-8,
+                                        "max_num_steps": 100_000})
+    return integ, names
+
+
 def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
             u: dict[str, float]) -> dict[str, float]:
     """Put the fast variables on their slow manifold at the given forces.
 
-    Unknowns: the belt speed, the free pulley speed (``w1``, or ``w2`` when ``w1`` is
-    prescribed), both wedge centres and the primary radial speed; equations: both slips
-    ``u_j`` stationary, the wedge centres at the pressure resultants (eq. 2.28) and no sheave
-    acceleration (the primary wrap needs the primary force).  Solved as a bounded least-squares
-    problem by Ipopt (plain Newton wanders off near a self-locking wedge).
+    The model's own equations run for :data:`SETTLE_TIME` from the case's state; the belt
+    speed, the primary radial speed and the wedge centres are taken from the end of that run,
+    with the pulley speeds and radii of the case: the belt speed keeps the settled slip of
+    the pulley whose speed is fixed (``w2``, or ``w1`` when it is prescribed) and the other
+    pulley's speed the settled slip of that pulley.
     """
-    free = "secondary_speed" if mode == "primary_speed" else "primary_speed"
-    names = ["belt_speed", free, "primary_wedge_centre", "secondary_wedge_centre",
-             "primary_radial_speed"]
-    y = cs.SX.sym("y", len(names))
-    xs = {**x, **dict(zip(names, cs.vertsplit(y), strict=True))}
-    us = dict(u)
+    integ, names = _settle_integrator(params, mode)
+    values = {**x, **u}
+    try:
+        end = np.asarray(integ(x0=[values[k] for k in names],
+                               p=[values[k] for k in _INPUT_KEYS])["xf"]).ravel()
+    except RuntimeError as err:
+        raise ValueError(f"initial_conditions(settled=True): the settling run failed ({err}); "
+                         "use settled=False to start from the case's state") from err
+    after = dict(zip(names, end, strict=True))
     if mode == "primary_speed":
-        us["primary_speed"] = xs["primary_speed"]
-    eq = equations(params, mode, xs, us)
-    w1 = us["primary_speed"] if mode == "primary_speed" else xs["primary_speed"]
-    res = []
-    for side, speed in (("primary", w1), ("secondary", xs["secondary_speed"])):
-        radius = xs[f"{side}_radius"]
-        surface = speed * radius
-        speed_rate = 0.0 if (side == "primary" and mode == "primary_speed") else \
-            eq[f"d_{side}_speed"]
-        surface_rate = speed_rate * radius + speed * eq[f"d_{side}_radius"]
-        res.append((eq["d_belt_speed"] * surface - xs["belt_speed"] * surface_rate) / surface**2)
-    for side in SIDES:
-        res.append(xs[f"{side}_wedge_centre"] - wedge_centre(eq["wraps"][side][0]))
-    res.append((u["primary_force"] - eq["primary_axial_force_demand"]) / params_force_scale(u))
-    residual = cs.vertcat(*res)
-    guess = np.array([x[k] for k in names])
-    alpha1, alpha2 = float(eq["primary_wrap_angle"]), float(eq["secondary_wrap_angle"])
-    low = np.array([0.9 * guess[0], 0.9 * guess[1], 0.0, 0.0, -1.0])
-    high = np.array([1.1 * guess[0], 1.1 * guess[1], alpha1, alpha2, 1.0])
-    nlp = cs.nlpsol("settle", "ipopt", {"x": y, "f": cs.sumsqr(residual)},
-                    {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                     "ipopt.tol": 1e-20, "ipopt.max_iter": 300})
-    sol = np.asarray(nlp(x0=guess, lbx=low, ubx=high)["x"]).ravel()
-    worst = float(np.max(np.abs(np.asarray(cs.Function("r", [y], [residual])(sol)))))
-    if not (np.all(np.isfinite(sol)) and worst < SETTLE_TOLERANCE):
-        raise ValueError("initial_conditions(settled=True): no slow-manifold start found near "
-                         f"the case's state (largest residual {worst:.3g}, must be < "
-                         f"{SETTLE_TOLERANCE:g}); use settled=False to start from the case's "
-                         "slip parameter")
-    return dict(zip(names, (float(v) for v in sol), strict=True))
+        after["primary_speed"] = u["primary_speed"]
+    fixed, free = (("primary", "secondary") if mode == "primary_speed"
+                   else ("secondary", "primary"))
 
+    def slip(side: str) -> float:
+        return after["belt_speed"] / (after[f"{side}_speed"] * after[f"{side}_radius"]) - 1.0
 
-def params_force_scale(u: dict[str, float]) -> float:
-    """Scale of the axial forces [N] for residuals: the secondary force (at least 1 N)."""
-    return max(abs(float(u["secondary_force"])), 1.0)
+    belt = (1.0 + slip(fixed)) * x[f"{fixed}_speed"] * x[f"{fixed}_radius"]
+    found = {"belt_speed": belt,
+             f"{free}_speed": belt / ((1.0 + slip(free)) * x[f"{free}_radius"]),
+             **{k: float(after[k]) for k in ("primary_radial_speed", "primary_wedge_centre",
+                                              "secondary_wedge_centre")}}
+    if not all(np.isfinite(list(found.values()))):
+        raise ValueError("initial_conditions(settled=True): the settling run ended in "
+                         f"non-finite values {found}; use settled=False")
+    return found
 
 
 def initial_conditions(params: TransientVariatorParams, case: TransientCase,
                        mode: str = "secondary_force", *, settled: bool = True,
-                       iterations: int = 60) -> dict[str, float]:
+                       primary_force: float | None = None, iterations: int = 60
+                       ) -> dict[str, float]:
     """Start values of the states and the held primary force.
 
     Both pulleys start at the same belt speed (``w1 r1 = w2 r2``, seed 000's ``main.m``) and
     the primary's radial speed is the case's, ``r1_dot = -(alpha2 / alpha1) r2_dot``; the
     wedge centres are first found by fixed-point iteration of eq. 2.28 (it contracts).  With
-    ``settled`` the belt speed, the free pulley speed and the wedge centres are then put on
-    the slow manifold at the same forces (:func:`_settle`: the slips do not change, no sheave
-    acceleration; the primary radial speed is found too), so the run starts without the
-    microsecond slip transient; otherwise the run starts from the case's state.
+    ``settled`` the fast variables (belt speed and slips, primary radial speed, wedge
+    centres) are then put on the slow manifold at the same forces (:func:`_settle`), so the
+    run starts without the microsecond slip transient; otherwise it starts from the case's
+    state.
     ``primary_force`` is the axial force the primary wrap needs in the case's state (belt
     speed ``v w2 r2`` with the case's slip parameter ``v`` and radial velocity, seed 000's
-    ``main.m``); Modes A and B hold it, Mode ``"forces"`` uses it as the default command.
+    ``main.m``), unless ``primary_force`` [N] gives it; Modes A and B hold it, Mode
+    ``"forces"`` uses it as the default command.
 
     Returns
     -------
@@ -421,11 +450,15 @@ def initial_conditions(params: TransientVariatorParams, case: TransientCase,
          "secondary_wedge_centre": 0.5 * float(alpha2)}
     u = {"input_torque": case.input_torque, "load_torque": case.load_torque,
          "primary_speed": w1, "primary_force": 1.0, "secondary_force": case.secondary_force}
+    centres = _centre_map(params, mode)
+    values = [x[k] for k in _STATE_KEYS] + [u[k] for k in _INPUT_KEYS]
     for _ in range(iterations):  # the fixed point of eq. 2.28 (it contracts)
-        eq = equations(params, mode, x, u)
-        for side in SIDES:
-            x[f"{side}_wedge_centre"] = float(wedge_centre(eq["wraps"][side][0]))
-    u["primary_force"] = float(equations(params, mode, x, u)["primary_axial_force_demand"])
+        new, demand = (np.asarray(v).ravel() for v in centres(values))
+        values[_STATE_KEYS.index("primary_wedge_centre")] = new[0]
+        values[_STATE_KEYS.index("secondary_wedge_centre")] = new[1]
+    x.update(primary_wedge_centre=float(new[0]), secondary_wedge_centre=float(new[1]))
+    u["primary_force"] = (float(centres(values)[1]) if primary_force is None
+                          else float(primary_force))
     demand = u["primary_force"]
     if not demand > 0.0:
         raise ValueError(f"TransientCase: the primary wrap needs an axial force of {demand:.4g} N "
@@ -496,8 +529,10 @@ def belt_variator_model(params: TransientVariatorParams, case: TransientCase,
                                       default=start["primary_force"], bounds=force_bounds,
                                       description="Fz1 commanded (before the actuator lag)")
         u["primary_force"] = None
-    else:
-        u["primary_force"] = start["primary_force"]  # held (Modes A and B)
+    else:  # held (Modes A and B); a parameter, so one model serves every case
+        u["primary_force"] = b.parameter(
+            HELD_FORCE, start["primary_force"], "N", bounds=(0.0, math.inf),
+            description="primary axial force held in Modes A and B (initial_conditions)")
     for side, command in commands.items():
         force = b.state(f"{side}_actuator_force", start=start[f"{side}_actuator_force"])
         b.ode(f"{side}_actuator_force", (command - force) / p.actuator_time_constant)

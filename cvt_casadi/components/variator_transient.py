@@ -68,6 +68,7 @@ from ..model import Model
 from ..parameters import TransientCase, TransientVariatorParams
 
 MODES = ("secondary_force", "primary_speed", "forces")
+CLOSURES = ("belt", "tracked_element")
 _RENAMED_MODES = {"driven_force": "secondary_force", "driver_speed": "primary_speed"}
 SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |r_dot| above this counts as "shift" in the phase output
 _RATE_WIDTH = 1.0  # N/s: smoothing of the sign of T/Q rates in the floors
@@ -252,9 +253,14 @@ def initial_state(params: TransientVariatorParams, case: TransientCase,
 
 
 def transient_variator_model(params: TransientVariatorParams, case: TransientCase,
-                             mode: str = "secondary_force", *, name: str | None = None,
-                             symbol_type: str = "SX") -> Model:
+                             mode: str = "secondary_force", *, closure: str = "belt",
+                             name: str | None = None, symbol_type: str = "SX") -> Model:
     """Build the transient belt-element variator as a :class:`~cvt_casadi.model.Model`.
+
+    ``closure="belt"`` (default) is the power-conserving model of
+    :mod:`~cvt_casadi.components.variator_belt` (belt momentum, distributed CMM wrap, creep
+    shift); ``"tracked_element"`` is seed 000's closure (one tracked element, kinematic belt
+    speeds) with the repairs listed in this module's docstring, kept for comparison.
 
     Parameters
     ----------
@@ -264,10 +270,12 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
         Initial conditions and the default loading (inputs keep these as defaults).
     mode : {"secondary_force", "primary_speed", "forces"}
         Which quantities are prescribed (see the module docstring).
+    closure : {"belt", "tracked_element"}
+        The model of the belt (see above).
     name : str, optional
-        Model name (default ``"transient_variator_<mode>"``).
+        Model name (default ``"transient_variator_<mode>"``, ``"belt_variator_<mode>"``).
     symbol_type : {"SX", "MX"}
-        CasADi symbol class.
+        CasADi symbol class (the belt closure is built with SX).
 
     Returns
     -------
@@ -279,6 +287,12 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     ValueError
         Unknown mode, a self-locking wedge, or initial radii outside the limits.
     """
+    if closure not in CLOSURES:
+        raise ValueError(f"closure = {closure!r} is not allowed: must be one of {list(CLOSURES)}")
+    if closure == "belt":
+        from .variator_belt import belt_variator_model
+
+        return belt_variator_model(params, case, mode, name=name)
     check_inputs(params, case, mode)
     p = params
     a, beta = p.center_distance, p.sheave_half_angle

@@ -60,6 +60,10 @@ class TransientVariatorParams(Parameters):
         "rad", low=0.0, high=10.0, default=0.1,
         description="belt closure: the wedge centre follows the pressure resultant within "
                     "this pulley rotation (assumption: a fast lag that picks the stable root)")
+    sliding_front_width: float = quantity(
+        "rad", low=0.0, high=1.0, low_inclusive=True, default=0.2,
+        description="belt closure: wrap angle over which a front of the deformation "
+                    "sliding is smoothed (assumption: Coulomb regularisation in angle)")
     wrap_nodes: int = quantity("-", low=2, high=2000, default=16,
                                description="belt closure: intervals of each wrap's grid")
     slip_parameter_band: tuple[float, float] = (0.05, 5.0)
