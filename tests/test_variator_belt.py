@@ -79,7 +79,7 @@ def test_load_torque_changes_the_acceleration_as_a_rigid_belt_predicts():
 def test_convergence_in_the_wrap_nodes():
     finals = {}
     for n in (8, 16, 32, 64):
-        res = _run("push_belt", params=PUSH.variator.replace(wrap_nodes=n))
+        res = _run("push_belt", rtol=1e-9, params=PUSH.variator.replace(wrap_nodes=n))
         finals[n] = np.array([res.final("ratio"), res.final("secondary_speed"),
                               res.final("primary_friction_torque")])
     errors = [np.max(np.abs(finals[n] / finals[64] - 1.0)) for n in (8, 16, 32)]
