@@ -70,6 +70,7 @@ from _common import environment, parse_run_options
 import cvt_casadi
 from cvt_casadi import SimResult, SimulationError, presets, simulate
 from cvt_casadi.components.variator_transient import transient_variator_model
+from cvt_casadi.simulate import shared_simulator
 
 
 def _load_thesis_module():
@@ -103,7 +104,8 @@ SIDES = {"driver": "primary", "driven": "secondary"}  # JSON key -> our signal p
 REGIME_INPUT_TORQUES = (50.0, 250.0)  # N m, endpoints of the 10-value T_in axis
 REGIME_LOAD_TORQUES = (25.0, 200.0)  # N m, endpoints of the 10-value T_load axis
 REGIME_SIZE = 10
-REGIME_BUDGET_S = 120.0
+REGIME_BUDGET_S = 60.0
+WRAP_NODES = (8, 16, 32, 64)
 
 # our signal name for each MATLAB name of the thesis listing
 OUR_NAMES = {
@@ -126,15 +128,19 @@ def output_grid(t_end: float, step: float = OUTPUT_STEP) -> np.ndarray:
     return np.linspace(0.0, t_end, round(t_end / step) + 1)
 
 
-def build_model(preset) -> cvt_casadi.Model:
-    """The transient variator of ``preset`` in mode ``"secondary_force"``."""
-    return transient_variator_model(preset.variator, preset.case, MODE)
+def build_model(preset, closure: str = "belt", mode: str = MODE) -> cvt_casadi.Model:
+    """The transient variator of ``preset`` (mode ``"secondary_force"`` by default)."""
+    return transient_variator_model(preset.variator, preset.case, mode, closure=closure)
 
 
-def run_ours(model, t: np.ndarray, tol: float) -> tuple[SimResult, str | None]:
-    """One :func:`simulate` call; on a :class:`SimulationError` its partial result."""
+def run_ours(model, t: np.ndarray, tol: float, compiled: bool = False,
+             inputs: dict | None = None) -> tuple[SimResult, str | None]:
+    """One run (``compiled``: generated C right-hand side); on failure its partial result."""
     try:
-        return simulate(model, t, rtol=tol, atol=tol), None
+        if compiled:
+            sim = shared_simulator(model, rtol=tol, atol=tol, compiled=True)
+            return sim.run(t, inputs or {}), None
+        return simulate(model, t, inputs=inputs, rtol=tol, atol=tol), None
     except SimulationError as err:
         return err.partial, str(err)
 
@@ -154,20 +160,22 @@ def timed(fn, *args) -> tuple[float, Any]:
 # --------------------------------------------------------------------------- sections
 
 
-def timing_section(t_end: float, repeats: int, step: float = OUTPUT_STEP) -> dict[str, Any]:
+def timing_section(t_end: float, repeats: int, step: float = OUTPUT_STEP,
+                   closure: str = "belt", compiled: bool = False) -> dict[str, Any]:
     """Build time, simulate time and thesis time (medians) and their ratio."""
     preset = presets.bhate2009()
-    build_times = [timed(build_model, preset)[0] for _ in range(repeats)]
-    model = build_model(preset)
+    build_times = [timed(build_model, preset, closure)[0] for _ in range(repeats)]
+    model = build_model(preset, closure)
     t = output_grid(t_end, step)
     t_short = output_grid(step, step)
-    run_ours(model, t, TOLERANCE)  # warm-up
+    run_ours(model, t, TOLERANCE, compiled)  # warm-up (and the compilation, if any)
+    run_ours(model, t_short, TOLERANCE, compiled)
     run_thesis(min(t_end, 1e-3))
     ours, fixed, theirs = [], [], []
     for _ in range(repeats):
-        dt, (res, error) = timed(run_ours, model, t, TOLERANCE)
+        dt, (res, error) = timed(run_ours, model, t, TOLERANCE, compiled)
         ours.append(dt)
-        fixed.append(timed(run_ours, model, t_short, TOLERANCE)[0])
+        fixed.append(timed(run_ours, model, t_short, TOLERANCE, compiled)[0])
         dt, out = timed(run_thesis, t_end)
         theirs.append(dt)
     ours_median, thesis_median = statistics.median(ours), statistics.median(theirs)
@@ -177,6 +185,8 @@ def timing_section(t_end: float, repeats: int, step: float = OUTPUT_STEP) -> dic
     if ours_reached > 0 and thesis_reached > 0:
         per_second = (thesis_median / thesis_reached) / (ours_median / ours_reached)
     return {
+        "closure": closure,
+        "compiled_rhs": compiled,
         "t_end_s": t_end,
         "rtol": TOLERANCE,
         "atol": TOLERANCE,
@@ -245,10 +255,11 @@ def max_rel_difference(res: SimResult, ref: SimResult, names: dict[str, str]) ->
     return out
 
 
-def convergence_section(t_end: float, reference_tol: float) -> dict[str, Any]:
+def convergence_section(t_end: float, reference_tol: float, closure: str = "belt"
+                        ) -> dict[str, Any]:
     """Our model at the tolerances of :data:`CONVERGENCE_TOLERANCES` against a reference."""
     preset = presets.bhate2009()
-    model = build_model(preset)
+    model = build_model(preset, closure)
     t = output_grid(t_end)
     ref, ref_error = run_ours(model, t, reference_tol)
     ref_events = event_list(ref)
@@ -267,6 +278,7 @@ def convergence_section(t_end: float, reference_tol: float) -> dict[str, Any]:
             "events_vs_reference": match_events(events, ref_events),
         })
     return {
+        "closure": closure,
         "t_end_s": t_end,
         "reference_rtol": reference_tol,
         "reference_status": ref.status,
@@ -331,8 +343,8 @@ def thesis_figures(out: dict[str, Any]) -> dict[str, Any]:
 
 
 def our_figures(preset, label: str, t_end: float) -> dict[str, Any]:
-    """Key figures of our model on ``preset`` at ``rtol = atol = 1e-6``."""
-    model = build_model(preset)
+    """Key figures of the tracked-element closure on ``preset`` at ``rtol = atol = 1e-6``."""
+    model = build_model(preset, "tracked_element")
     res, error = run_ours(model, output_grid(t_end), TOLERANCE)
     limits = [e for e in res.events if e["name"].endswith(("_radius_min", "_radius_max"))]
     steady = float(limits[0]["time"]) if limits else None
@@ -360,14 +372,112 @@ def our_figures(preset, label: str, t_end: float) -> dict[str, Any]:
     }
 
 
+def belt_figures(preset, label: str, t_end: float) -> dict[str, Any]:
+    """Key figures of the belt closure on ``preset`` (mode ``"secondary_force"``)."""
+    model = build_model(preset, "belt")
+    t = output_grid(t_end)
+    res, error = run_ours(model, t, TOLERANCE)
+    limits = [e for e in res.events if e["name"].endswith(("_radius_min", "_radius_max"))]
+    r2dot = res["secondary_radial_speed"]
+    thrust = res["primary_force"] / res["secondary_force"]
+    return {
+        "route": f"ours, belt closure: {label}, mode {MODE!r}, rtol = atol = {TOLERANCE:g}",
+        "status": res.status,
+        "t_end_reached_s": float(res.t[-1]),
+        "error": error,
+        "ratio_r2_over_r1": _ratios(res.t, res["primary_radius"], res["secondary_radius"]),
+        "final_ratio": float(res.final("ratio")),
+        "max_abs_r2dot_m_s": float(np.max(np.abs(r2dot))),
+        "first_radius_movement_s": _first_time(np.abs(r2dot) > SHIFT_SPEED, res.t),
+        "forced_steady_state_from_s": float(limits[0]["time"]) if limits else None,
+        "held_primary_force_N": float(res["primary_force"][0]),
+        "thrust_ratio_Fp_over_Fs_range": _range(thrust),
+        "ranges": {k: _range(res[k]) for k in (
+            "primary_speed", "secondary_speed", "belt_speed", "primary_tangential_slip",
+            "secondary_tangential_slip", "primary_friction_torque",
+            "secondary_friction_torque", "band_tension", "primary_min_pressure",
+            "secondary_min_pressure")},
+        "secondary_speed_gain_rpm": float((res["secondary_speed"][-1]
+                                           - res["secondary_speed"][0]) * 30.0 / math.pi),
+        "power_balance_max_relative_residual": _power_residual(res),
+        "events": event_list(res),
+    }
+
+
+def _power_residual(res: SimResult) -> float:
+    """``max |residual| / (input + actuator power)`` over a run of the belt closure."""
+    supplied = np.asarray(res["input_power"]) + np.asarray(res["actuator_power"])
+    return float(np.max(np.abs(res["power_balance_residual"]) / np.abs(supplied)))
+
+
+def tracked_element_power(res: SimResult, preset) -> float:
+    """The power balance of the tracked-element closure, ``max |residual| / input`` [-].
+
+    Input ``T_in w1`` (the forces' work on the sheaves is left out: the closure has no
+    consistent sheave power), output ``T_load w2``, kinetic energy of both pulleys.
+    """
+    p = preset.variator
+    w1, w2 = np.asarray(res["primary_speed"]), np.asarray(res["secondary_speed"])
+    t_in = preset.case.input_torque
+    t_load = preset.case.load_torque
+    kinetic = np.gradient(0.5 * p.primary_inertia * w1**2 + 0.5 * p.secondary_inertia * w2**2,
+                          res.t)
+    supplied = t_in * w1
+    return float(np.max(np.abs(supplied - t_load * w2 - kinetic) / supplied))
+
+
+def power_balance_section(t_end: float) -> dict[str, Any]:
+    """The power balance of the belt closure in every mode and both presets."""
+    from cvt_casadi.components.variator_transient import MODES
+
+    rows = []
+    for label, preset in (("bhate2009", presets.bhate2009()),
+                          ("push_belt_transient", presets.push_belt_transient())):
+        for mode in MODES:
+            res, error = run_ours(build_model(preset, "belt", mode), output_grid(t_end),
+                                  TOLERANCE)
+            rows.append({"preset": label, "mode": mode, "status": res.status, "error": error,
+                         "max_relative_residual": _power_residual(res),
+                         "mean_dissipated_W": float(np.mean(res["dissipated_power"])),
+                         "mean_input_W": float(np.mean(res["input_power"]))})
+        old, error = run_ours(build_model(preset, "tracked_element"), output_grid(t_end),
+                              TOLERANCE)
+        rows.append({"preset": label, "mode": MODE, "closure": "tracked_element",
+                     "status": old.status, "error": error,
+                     "max_relative_unaccounted_power": tracked_element_power(old, preset)})
+    belt = [r["max_relative_residual"] for r in rows if "max_relative_residual" in r]
+    return {"t_end_s": t_end, "rows": rows,
+            "power_balance_max_relative_residual": max(belt)}
+
+
+def wrap_node_section(t_end: float) -> dict[str, Any]:
+    """Convergence of the belt closure in ``wrap_nodes`` (push-belt preset, rtol 1e-9)."""
+    preset = presets.push_belt_transient()
+    finals = {}
+    for n in WRAP_NODES:
+        changed = presets.Bhate2009(variator=preset.variator.replace(wrap_nodes=n),
+                                    case=preset.case)
+        res, _ = run_ours(build_model(changed, "belt"), output_grid(t_end), 1e-9)
+        finals[n] = {k: float(res.final(k)) for k in (
+            "ratio", "secondary_speed", "primary_friction_torque", "primary_radial_speed")}
+    ref = finals[WRAP_NODES[-1]]
+    return {"nodes": list(WRAP_NODES), "finals": {str(n): v for n, v in finals.items()},
+            "max_rel_difference_to_finest": {
+                str(n): max(abs(v[k] / ref[k] - 1.0) for k in v)
+                for n, v in finals.items() if n != WRAP_NODES[-1]}}
+
+
 def key_figures_section(t_end: float) -> dict[str, Any]:
-    """Thesis algorithm and our model side by side; our model on the push-belt preset."""
+    """Thesis algorithm and both closures side by side, on both presets."""
     return {
         "t_end_s": t_end,
         "thesis": thesis_figures(run_thesis(t_end)),
-        "ours": our_figures(presets.bhate2009(), "presets.bhate2009()", t_end),
-        "ours_push_belt": our_figures(presets.push_belt_transient(),
-                                      "presets.push_belt_transient()", t_end),
+        "ours": belt_figures(presets.bhate2009(), "presets.bhate2009()", t_end),
+        "ours_push_belt": belt_figures(presets.push_belt_transient(),
+                                       "presets.push_belt_transient()", t_end),
+        "tracked_element": our_figures(presets.bhate2009(), "presets.bhate2009()", t_end),
+        "tracked_element_push_belt": our_figures(presets.push_belt_transient(),
+                                                 "presets.push_belt_transient()", t_end),
     }
 
 
@@ -385,12 +495,13 @@ def regime_section(duration: float) -> dict[str, Any] | str:
     """Wall time of the 10 x 10 (``T_in``, ``T_load``) map, or ``"not available"``."""
     if not hasattr(cvt_casadi, "operating_regime"):
         return "not available"
-    preset = presets.bhate2009()
+    preset = presets.push_belt_transient()
     input_torques = np.linspace(*REGIME_INPUT_TORQUES, REGIME_SIZE)
     load_torques = np.linspace(*REGIME_LOAD_TORQUES, REGIME_SIZE)
     wall, result = timed(call_operating_regime, preset.variator, preset.case, input_torques,
                          load_torques, duration)
     return {
+        "preset": "presets.push_belt_transient(), belt closure",
         "input_torques_Nm": input_torques.tolist(),
         "load_torques_Nm": load_torques.tolist(),
         "duration_s": duration,
@@ -440,6 +551,12 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _power(t_end: float) -> dict[str, Any]:
+    section = power_balance_section(t_end)
+    return {"power_balance_max_relative_residual":
+            section["power_balance_max_relative_residual"], "power_balance": section}
+
+
 def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark, print the JSON object and return it."""
     args, repeats = parse_run_options(
@@ -455,8 +572,12 @@ def main(argv: list[str] | None = None) -> dict:
         "case": "presets.bhate2009() (thesis default: Fz2 = 30 kN, T_in = 200 N m, "
                 "T_load = 100 N m)",
         "timing": timing_section(t_end, repeats),
+        "timing_compiled": timing_section(t_end, repeats, compiled=True),
         "timing_dense_output": timing_section(t_end, repeats, DENSE_OUTPUT_STEP),
+        "timing_tracked_element": timing_section(t_end, repeats, closure="tracked_element"),
         "self_convergence": convergence_section(t_end, reference_tol),
+        "wrap_node_convergence": wrap_node_section(t_end),
+        **_power(t_end),
         "key_figures": key_figures_section(t_end),
         "operating_regime": ("skipped (--quick)" if args.quick else regime_section(T_END)),
         **environment(),

@@ -372,6 +372,50 @@ def _settle_integrator(params: TransientVariatorParams, mode: str) -> tuple[Any,
     return integ, names
 
 
+_SETTLED = ("belt_speed", "free_speed", "primary_wedge_centre", "secondary_wedge_centre",
+            "primary_radial_speed")
+_FIXED = ("primary_radius", "secondary_radius", "fixed_speed", "input_torque", "load_torque",
+          "primary_force", "secondary_force")
+
+
+@functools.lru_cache(maxsize=16)
+def _manifold_newton(params: TransientVariatorParams, mode: str) -> Any:
+    """Newton on the slow manifold, built once: ``(guess, fixed) -> unknowns``.
+
+    Unknowns :data:`_SETTLED` (``free_speed``: ``w1``, or ``w2`` when ``w1`` is prescribed),
+    fixed values :data:`_FIXED`; equations: both slips ``u_j`` stationary, the wedge centres
+    at the pressure resultants (eq. 2.28), no sheave acceleration.
+    """
+    y, q = cs.SX.sym("y", len(_SETTLED)), cs.SX.sym("q", len(_FIXED))
+    yy = dict(zip(_SETTLED, cs.vertsplit(y), strict=True))
+    qq = dict(zip(_FIXED, cs.vertsplit(q), strict=True))
+    free, fixed = _free_fixed(mode)
+    x = {"primary_radius": qq["primary_radius"], "secondary_radius": qq["secondary_radius"],
+         f"{free}_speed": yy["free_speed"], f"{fixed}_speed": qq["fixed_speed"],
+         "forced_steady_state": 0.0, **{k: yy[k] for k in _SETTLED if k != "free_speed"}}
+    u = {k: qq[k] for k in ("input_torque", "load_torque", "primary_force", "secondary_force")}
+    u["primary_speed"] = x["primary_speed"]
+    eq = equations(params, mode, x, u)
+    res = []
+    for side in SIDES:
+        speed, radius = x[f"{side}_speed"], x[f"{side}_radius"]
+        surface = speed * radius
+        rate = 0.0 if (side == "primary" and mode == "primary_speed") else eq[f"d_{side}_speed"]
+        surface_rate = rate * radius + speed * eq[f"d_{side}_radius"]
+        res.append((eq["d_belt_speed"] * surface - x["belt_speed"] * surface_rate) / surface**2)
+    for side in SIDES:
+        res.append(x[f"{side}_wedge_centre"] - wedge_centre(eq["wraps"][side][0]))
+    res.append(eq["d_primary_radial_speed"])
+    return cs.rootfinder("slow_manifold", "newton",
+                         cs.Function("residual", [y, q], [cs.vertcat(*res)]),
+                         {"error_on_fail": False, "abstol": 1e-12, "max_iter": 30})
+
+
+def _free_fixed(mode: str) -> tuple[str, str]:
+    """The pulley whose speed is free in the settling and the one whose speed is kept."""
+    return ("secondary", "primary") if mode == "primary_speed" else ("primary", "secondary")
+
+
 def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
             u: dict[str, float]) -> dict[str, float]:
     """Put the fast variables on their slow manifold at the given forces.
@@ -393,8 +437,7 @@ def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
     after = dict(zip(names, end, strict=True))
     if mode == "primary_speed":
         after["primary_speed"] = u["primary_speed"]
-    fixed, free = (("primary", "secondary") if mode == "primary_speed"
-                   else ("secondary", "primary"))
+    free, fixed = _free_fixed(mode)
 
     def slip(side: str) -> float:
         return after["belt_speed"] / (after[f"{side}_speed"] * after[f"{side}_radius"]) - 1.0
@@ -407,6 +450,16 @@ def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
     if not all(np.isfinite(list(found.values()))):
         raise ValueError("initial_conditions(settled=True): the settling run ended in "
                          f"non-finite values {found}; use settled=False")
+    # polish on the slow manifold by Newton from there (kept only if it converged nearby)
+    values = {**x, **u, **found, "free_speed": found[f"{free}_speed"],
+              "fixed_speed": x[f"{fixed}_speed"]}
+    guess = np.array([values[k] for k in _SETTLED])
+    polished = np.asarray(_manifold_newton(params, mode)(
+        guess, [values[k] for k in _FIXED])).ravel()
+    if np.all(np.isfinite(polished)) and np.all(np.abs(polished - guess)
+                                                <= 0.05 * np.abs(guess) + 1e-3):
+        found.update(zip(_SETTLED, (float(v) for v in polished), strict=True))
+        found[f"{free}_speed"] = found.pop("free_speed")
     return found
 
 
