@@ -37,26 +37,22 @@ def _model(params: TransientVariatorParams, case: TransientCase, closure: str):
     return transient_variator_model(params, case, "secondary_force", closure=closure)
 
 
-@functools.lru_cache(maxsize=8)
-def _held_force(params: TransientVariatorParams, case: TransientCase) -> float:
-    """The belt closure's held primary force of the base case [N] (one per map)."""
-    return variator_belt.initial_conditions(params, case, settled=False)["primary_force"]
-
-
-def _start(params: TransientVariatorParams, base: TransientCase, case: TransientCase,
-           closure: str, states: list[str]) -> tuple[dict[str, float], dict[str, float]]:
+def _start(params: TransientVariatorParams, case: TransientCase, closure: str,
+           states: list[str]) -> tuple[dict[str, float], dict[str, float]]:
     """Initial states and model parameters for one run of ``case``.
 
-    The belt closure holds the primary force of the ``base`` case in every run (a constant
-    primary, the constant secondary force of the run) and starts from the case's own state
-    (seed 000's ``main.m``: both belt speeds at the slip parameter ``v``).
+    The belt closure holds the primary force the primary wrap needs in the case's state (for
+    the run's own ``Fz2``: the thrust ratio at the start is the equilibrium one) and starts
+    settled on the slow manifold, or from the case's state where the settling fails.
     """
     if closure == "tracked_element":
         return initial_state(params, case), {}
-    force = _held_force(params, base)
-    start = variator_belt.initial_conditions(params, case, settled=False, primary_force=force)
+    try:
+        start = variator_belt.initial_conditions(params, case)
+    except ValueError:
+        start = variator_belt.initial_conditions(params, case, settled=False)
     return ({k: v for k, v in start.items() if k in states},
-            {variator_belt.HELD_FORCE: force})
+            {variator_belt.HELD_FORCE: start["primary_force"]})
 
 
 def run_constant_force(params: TransientVariatorParams, case: TransientCase,
@@ -66,8 +62,8 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
     """One constant-``Fz2`` run; returns whether torque was transmitted for the whole run.
 
     The force acts from ``t = 0`` and the initial state is the consistent one for that force
-    and loading (:func:`~cvt_casadi.components.variator_belt.initial_conditions` with the
-    primary force of ``case`` held, from the case's own slip state;
+    and loading (:func:`~cvt_casadi.components.variator_belt.initial_conditions`, the primary
+    force the wrap needs in that state held, settled on the slow manifold where that works;
     :func:`~cvt_casadi.components.variator_transient.initial_state` for
     ``closure="tracked_element"``), as in the thesis.
 
@@ -84,10 +80,9 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
     inputs = {"secondary_force_command": secondary_force, "input_torque": input_torque,
               "load_torque": load_torque}
     # as in the thesis, the force acts from t = 0 and the initial state follows it
-    x0, held = _start(params, case, case.replace(secondary_force=secondary_force,
-                                              input_torque=input_torque,
-                                              load_torque=load_torque), closure,
-                          model.names("state"))
+    run_case = case.replace(secondary_force=secondary_force, input_torque=input_torque,
+                            load_torque=load_torque)
+    x0, held = _start(params, run_case, closure, model.names("state"))
     try:
         res = simulate(model, t, inputs=inputs, x0=x0, params=held, rtol=rtol, atol=rtol)
         status = res.status

@@ -186,3 +186,17 @@ def test_bad_input_raises_before_solving():
         vb.belt_variator_model(PUSH.variator, PUSH.case.replace(primary_radius=0.012))
     with pytest.raises(ValueError, match="deformation_amplitude"):
         PUSH.variator.replace(deformation_amplitude=-1e-3)
+
+
+def test_operating_regime_of_the_belt_closure():
+    # the smallest constant Fz2 that carries the load (capacity ~ mu Fz2): more load torque
+    # needs more clamping force; below the band the belt slips
+    reg = cc.operating_regime(PUSH.variator, PUSH.case, [200.0], [50.0, 150.0],
+                              force_range=(5e3, 2e5), n_scan=3, rel_tol=0.2,
+                              executor="serial")
+    assert reg.failed == ()
+    assert reg.transmits.all()
+    assert reg.min_force[0, 1] > reg.min_force[0, 0] > 5e3
+    below = cc.regime.run_constant_force(PUSH.variator, PUSH.case, 0.7 * reg.min_force[0, 1],
+                                         200.0, 150.0)
+    assert not below["transmits"] and "slip" in below["status"]

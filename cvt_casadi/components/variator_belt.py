@@ -59,8 +59,8 @@ Modes (inputs as in seed 000)
     (Mode A): ``w1`` prescribed, the torque ``T_in`` that holds it is an output, primary force
     as Mode B.  Every axial force is a commanded force ``>= 0`` through the actuator lag.
 
-Guards (terminal events): a pulley stalled, gross slip (``1 + u`` outside
-``slip_parameter_band``), lost flank contact (the smallest pressure on a wrap reaching zero),
+Guards (terminal events): a pulley stalled, gross slip (``|u|`` beyond
+``gross_slip_limit``), lost flank contact (the smallest pressure on a wrap reaching zero),
 self-locking (``Q sin(b) - mu cos(psi)`` below ``self_locking_margin`` anywhere on a wrap).
 The radius limits start the forced steady state (``w = 0``, the end stop takes the rest of the
 primary force).
@@ -367,7 +367,7 @@ def _settle_integrator(params: TransientVariatorParams, mode: str) -> tuple[Any,
     eq = equations(params, mode, x, u)
     ode = cs.vertcat(*(eq[f"d_{k}"] for k in names))
     integ = cs.integrator("settle", "cvodes", {"x": xs, "p": us, "ode": ode}, 0.0,
-                          SETTLE_TIME, {"abstol": 1e-10, "reltol": 1e-8,
+                          SETTLE_TIME, {"abstol": 1e-8, "reltol": 1e-6,
                                         "max_num_steps": 100_000})
     return integ, names
 
@@ -607,13 +607,14 @@ def belt_variator_model(params: TransientVariatorParams, case: TransientCase,
                 description=f"{side} radius reaches {p.lower_limit_factor:g} r_min")
         b.event(f"{side}_radius_max", hi - radius + locked, lock,
                 description=f"{side} radius reaches {p.upper_limit_factor:g} r_max")
-    v_lo, v_hi = p.slip_parameter_band
+    limit = p.gross_slip_limit
     guards = {"secondary_pulley_stalled": x["secondary_speed"] - p.speed_floor}
     if mode != "primary_speed":
         guards["primary_pulley_stalled"] = x["primary_speed"] - p.speed_floor
     for side in SIDES:
-        v = eq[f"{side}_slip_parameter"]
-        guards.update({f"{side}_gross_slip_low": v - v_lo, f"{side}_gross_slip_high": v_hi - v,
+        slip = eq[f"{side}_tangential_slip"]
+        guards.update({f"{side}_gross_slip_low": slip + limit,
+                       f"{side}_gross_slip_high": limit - slip,
                        f"{side}_self_locking": eq[f"{side}_min_wedge"] - p.self_locking_margin,
                        f"{side}_contact_lost": eq[f"{side}_min_pressure"]})
     for label, indicator in guards.items():

@@ -64,6 +64,10 @@ class TransientVariatorParams(Parameters):
         "rad", low=0.0, high=1.0, low_inclusive=True, default=0.2,
         description="belt closure: wrap angle over which a front of the deformation "
                     "sliding is smoothed (assumption: Coulomb regularisation in angle)")
+    gross_slip_limit: float = quantity(
+        "-", low=0.0, high=1.0, default=0.05,
+        description="belt closure guard: |belt slip| beyond this is gross slip (assumption: "
+                    "push belts peak in traction at 1-2 % slip)")
     wrap_nodes: int = quantity("-", low=2, high=2000, default=16,
                                description="belt closure: intervals of each wrap's grid")
     slip_parameter_band: tuple[float, float] = (0.05, 5.0)
