@@ -78,9 +78,9 @@ import numpy as np
 from .. import geometry, signals
 from ..model import Model
 from ..parameters import TransientCase, TransientVariatorParams
+from .transient_common import check_inputs
 from .variator_cmm import sattler_factor, sliding_field, sliding_plane_factor, wrap_laws
 
-MODES = ("secondary_force", "primary_speed", "forces")
 SIDES = ("primary", "secondary")
 SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |R_s dot| above this counts as "shift" in the phase output
 #: parameter name of the primary force held in Modes A and B
@@ -311,12 +311,6 @@ def equations(params: TransientVariatorParams, mode: str, x: dict[str, Any],
     return out
 
 
-def _check_inputs(params: TransientVariatorParams, case: TransientCase, mode: str) -> None:
-    from .variator_transient import check_inputs
-
-    check_inputs(params, case, mode)
-
-
 def _initial_speeds(case: TransientCase, mode: str) -> tuple[float, float, float]:
     """``(w1, w2, V)`` at ``t = 0``: equal belt speeds on both pulleys, slip parameter ``v``."""
     r1, r2, v = case.primary_radius, case.secondary_radius, case.slip_parameter
@@ -492,7 +486,7 @@ def initial_conditions(params: TransientVariatorParams, case: TransientCase,
         Bad inputs (see :func:`~cvt_casadi.components.variator_transient.check_inputs`), a
         start at which the primary needs no positive axial force, or no settled start.
     """
-    _check_inputs(params, case, mode)
+    check_inputs(params, case, mode)
     r1, r2 = case.primary_radius, case.secondary_radius
     w1, w2, v = _initial_speeds(case, mode)
     alpha1, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)

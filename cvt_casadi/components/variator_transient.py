@@ -66,10 +66,9 @@ from .. import geometry, signals
 from .._math import backend, smooth_abs, smooth_step
 from ..model import Model
 from ..parameters import TransientCase, TransientVariatorParams
+from .transient_common import CLOSURES, MODES, check_inputs  # noqa: F401 (MODES re-exported)
+from .variator_belt import belt_variator_model
 
-MODES = ("secondary_force", "primary_speed", "forces")
-CLOSURES = ("belt", "tracked_element")
-_RENAMED_MODES = {"driven_force": "secondary_force", "driver_speed": "primary_speed"}
 SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |r_dot| above this counts as "shift" in the phase output
 _RATE_WIDTH = 1.0  # N/s: smoothing of the sign of T/Q rates in the floors
 _INITIAL_ELEMENT_ANGLE = 1e-3  # rad, as the thesis' theta(1) = 1e-3
@@ -183,29 +182,6 @@ def _floored_rate(rate: Any, value: Any, params: TransientVariatorParams) -> Any
     return rate * (up + (1.0 - up) * m.tanh(m.fmax(value, 0.0) / params.force_floor_width))
 
 
-def check_inputs(params: TransientVariatorParams, case: TransientCase, mode: str) -> None:
-    """Raise ValueError for an unknown mode, a self-locking wedge or radii out of range."""
-    if mode not in MODES:
-        hint = (f" (renamed to {_RENAMED_MODES[mode]!r})" if mode in _RENAMED_MODES else "")
-        raise ValueError(f"mode = {mode!r} is not allowed{hint}: must be one of {list(MODES)}")
-    if params.wedge_margin <= params.self_locking_margin:
-        raise ValueError(
-            f"sheave_half_angle = {params.sheave_half_angle:.4g} rad with "
-            f"pulley_friction_coefficient = {params.pulley_friction_coefficient:.4g} "
-            f"self-locks: sin(beta) - mu cos(beta) = {params.wedge_margin:.3g} must be > "
-            f"self_locking_margin = {params.self_locking_margin:g}")
-    lo = params.lower_limit_factor * params.min_radius
-    hi = params.upper_limit_factor * params.max_radius
-    for name in ("primary_radius", "secondary_radius"):
-        value = getattr(case, name)
-        if not lo < value < hi:
-            raise ValueError(
-                f"TransientCase.{name} = {value!r} m is out of range: must lie inside the "
-                f"forced-steady-state limits ({lo:.6g} m, {hi:.6g} m) = "
-                f"({params.lower_limit_factor:g} r_min, {params.upper_limit_factor:g} r_max)")
-    geometry.belt_length(case.primary_radius, case.secondary_radius, params.center_distance)
-
-
 def initial_state(params: TransientVariatorParams, case: TransientCase,
                   mode: str = "secondary_force") -> dict[str, float]:
     """Consistent start values of all states for ``case`` (seed 000 ``main.m``).
@@ -290,8 +266,6 @@ def transient_variator_model(params: TransientVariatorParams, case: TransientCas
     if closure not in CLOSURES:
         raise ValueError(f"closure = {closure!r} is not allowed: must be one of {list(CLOSURES)}")
     if closure == "belt":
-        from .variator_belt import belt_variator_model
-
         return belt_variator_model(params, case, mode, name=name)
     check_inputs(params, case, mode)
     p = params
