@@ -345,6 +345,9 @@ def _centre_map(params: TransientVariatorParams, mode: str) -> Any:
 #: length of the settling run of :func:`_settle` [s] (the slip and sheave transients of the
 #: belt closure decay within microseconds)
 SETTLE_TIME = 5e-3
+#: largest residual of a Newton solution on the slow manifold (slip rates [1/s], angles
+#: [rad], sheave acceleration [m/s^2])
+MANIFOLD_TOLERANCE = 1e-6
 
 
 @functools.lru_cache(maxsize=16)
@@ -400,9 +403,9 @@ def _manifold_newton(params: TransientVariatorParams, mode: str) -> Any:
     for side in SIDES:
         res.append(x[f"{side}_wedge_centre"] - wedge_centre(eq["wraps"][side][0]))
     res.append(eq["d_primary_radial_speed"])
-    return cs.rootfinder("slow_manifold", "newton",
-                         cs.Function("residual", [y, q], [cs.vertcat(*res)]),
-                         {"error_on_fail": False, "abstol": 1e-12, "max_iter": 30})
+    residual = cs.Function("residual", [y, q], [cs.vertcat(*res)])
+    return (cs.rootfinder("slow_manifold", "newton", residual,
+                          {"error_on_fail": False, "abstol": 1e-12, "max_iter": 30}), residual)
 
 
 def _free_fixed(mode: str) -> tuple[str, str]:
@@ -414,12 +417,20 @@ def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
             u: dict[str, float]) -> dict[str, float]:
     """Put the fast variables on their slow manifold at the given forces.
 
-    The model's own equations run for :data:`SETTLE_TIME` from the case's state; the belt
-    speed, the primary radial speed and the wedge centres are taken from the end of that run,
+    First Newton on the slow-manifold equations (:func:`_manifold_newton`) from zero slip;
+    where that does not converge, the model's own equations run for :data:`SETTLE_TIME` from
+    the case's state and the belt speed, the primary radial speed and the wedge centres are
+    taken from the end of that run (then polished by Newton),
     with the pulley speeds and radii of the case: the belt speed keeps the settled slip of
     the pulley whose speed is fixed (``w2``, or ``w1`` when it is prescribed) and the other
     pulley's speed the settled slip of that pulley.
     """
+    free, fixed = _free_fixed(mode)
+    direct = _newton_on_manifold(params, mode, x, u, {
+        "belt_speed": x[f"{fixed}_speed"] * x[f"{fixed}_radius"],
+        f"{free}_speed": x[f"{fixed}_speed"] * x[f"{fixed}_radius"] / x[f"{free}_radius"]})
+    if direct is not None:  # Newton from zero slip converged: no settling run needed
+        return direct
     integ, names = _settle_integrator(params, mode)
     values = {**x, **u}
     try:
@@ -431,7 +442,6 @@ def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
     after = dict(zip(names, end, strict=True))
     if mode == "primary_speed":
         after["primary_speed"] = u["primary_speed"]
-    free, fixed = _free_fixed(mode)
 
     def slip(side: str) -> float:
         return after["belt_speed"] / (after[f"{side}_speed"] * after[f"{side}_radius"]) - 1.0
@@ -445,15 +455,34 @@ def _settle(params: TransientVariatorParams, mode: str, x: dict[str, float],
         raise ValueError("initial_conditions(settled=True): the settling run ended in "
                          f"non-finite values {found}; use settled=False")
     # polish on the slow manifold by Newton from there (kept only if it converged nearby)
-    values = {**x, **u, **found, "free_speed": found[f"{free}_speed"],
+    return _newton_on_manifold(params, mode, x, u, found) or found
+
+
+def _newton_on_manifold(params: TransientVariatorParams, mode: str, x: dict[str, float],
+                        u: dict[str, float], guess: dict[str, float]) -> dict[str, float] | None:
+    """Newton on the slow manifold from ``guess`` (over ``x``); None unless it converged.
+
+    Converged means: finite, the residual below :data:`MANIFOLD_TOLERANCE` and the speeds
+    within 5 % of the guess (not another branch).
+    """
+    free, fixed = _free_fixed(mode)
+    values = {**x, **u, **guess, "free_speed": guess.get(f"{free}_speed", x[f"{free}_speed"]),
               "fixed_speed": x[f"{fixed}_speed"]}
-    guess = np.array([values[k] for k in _SETTLED])
-    polished = np.asarray(_manifold_newton(params, mode)(
-        guess, [values[k] for k in _FIXED])).ravel()
-    if np.all(np.isfinite(polished)) and np.all(np.abs(polished - guess)
-                                                <= 0.05 * np.abs(guess) + 1e-3):
-        found.update(zip(_SETTLED, (float(v) for v in polished), strict=True))
-        found[f"{free}_speed"] = found.pop("free_speed")
+    start = np.array([values[k] for k in _SETTLED])
+    fixed_values = [values[k] for k in _FIXED]
+    solver, residual = _manifold_newton(params, mode)
+    sol = np.asarray(solver(start, fixed_values)).ravel()
+    if not np.all(np.isfinite(sol)):
+        return None
+    worst = float(np.max(np.abs(np.asarray(residual(sol, fixed_values)))))
+    near = np.all(np.abs(sol[:2] - start[:2]) <= 0.05 * np.abs(start[:2]))
+    inside = all(0.0 <= sol[i] <= float(a) for i, a in zip(
+        (2, 3), geometry.wrap_angles(x["primary_radius"], x["secondary_radius"],
+                                     params.center_distance), strict=True))
+    if not (worst < MANIFOLD_TOLERANCE and near and inside):
+        return None
+    found = dict(zip(_SETTLED, (float(v) for v in sol), strict=True))
+    found[f"{free}_speed"] = found.pop("free_speed")
     return found
 
 
