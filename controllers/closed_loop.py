@@ -22,7 +22,7 @@ from cvt_casadi._math import smooth_abs, smooth_clamp, smooth_max, smooth_step
 from cvt_casadi.components import engine, hydraulics, torque_converter
 from cvt_casadi.components import variator as var
 from cvt_casadi.components.operating_line import ool_speed_function
-from cvt_casadi.model import Model, compose
+from cvt_casadi.model import Model, ParameterView, compose, numeric_parameters
 from cvt_casadi.parameters import Parameters, quantity
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.prediction import upstream_inertia
@@ -84,6 +84,10 @@ RATIO_LAWS = ("pi", "fuzzy", "lqr")
 CLAMPING_STRATEGIES = ("safety_factor", "optimal", "schedule")
 
 
+#: setting groups of :class:`BaselineSettings` whose fields may be symbolic parameters
+SYMBOLIC_SETTINGS = ("strategy", "clamping")
+
+
 #: plant signals the baseline controller reads (as inputs ``measured_<name>``)
 MEASURED = ("vehicle_speed", "engine_speed", "primary_speed", "secondary_speed", "ratio",
             "engine_torque", "primary_force", "secondary_force", "pump_torque")
@@ -118,8 +122,16 @@ class BaselineSettings:
     optimal_clamping: OptimalClampingSettings = dataclasses.field(
         default_factory=OptimalClampingSettings)
     optimal_loop: OptimalClampingLoop = dataclasses.field(default_factory=OptimalClampingLoop)
+    #: settings kept as symbolic parameters of the controller Model, named
+    #: ``"<set>.<field>"`` with a set of :data:`SYMBOLIC_SETTINGS` (e.g.
+    #: ``("clamping.safety_factor", "strategy.power_margin")``): simulations and sensitivities
+    #: vary them without rebuilding; the default () keeps every setting a number
+    symbolic: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from cvt_casadi.powertrain import split_symbolic
+
+        split_symbolic(tuple(self.symbolic), SYMBOLIC_SETTINGS)
         if self.ratio_law not in RATIO_LAWS:
             raise ValueError(f"BaselineSettings.ratio_law = {self.ratio_law!r} is not allowed: "
                              f"must be one of {list(RATIO_LAWS)}")
@@ -149,6 +161,27 @@ def _clip01(x: Any, width: float) -> Any:
     return smooth_clamp(x, 0.0, 1.0, width)
 
 
+def _symbolic_settings(b: Any, s: BaselineSettings) -> BaselineSettings:
+    """``s`` with the groups named in ``s.symbolic`` replaced by parameter views of ``b``
+    (parameters ``"<set>.<field>"``, their ranges from the field declarations)."""
+    from cvt_casadi.powertrain import split_symbolic
+
+    fields = split_symbolic(tuple(s.symbolic), SYMBOLIC_SETTINGS)
+    views = {group: b.parameters_from(getattr(s, group), names, prefix=f"{group}.")
+             for group, names in fields.items() if names}
+    return dataclasses.replace(s, **views) if views else s
+
+
+def _replace_setting(settings: Any, **changes: float) -> Any:
+    """``dataclasses.replace`` of a settings group that may be a ParameterView: the changed
+    fields become numbers, the other symbolic fields stay symbols."""
+    if not isinstance(settings, ParameterView):
+        return dataclasses.replace(settings, **changes)
+    numeric = dataclasses.replace(numeric_parameters(settings), **changes)
+    return ParameterView(numeric, {k: v for k, v in settings._symbols.items()
+                                   if k not in changes})
+
+
 def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | None = None
                         ) -> Model:
     """The baseline controller as a Model (inputs: references and ``measured_*`` signals)."""
@@ -156,6 +189,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     c, launch = powertrain.params, powertrain.launch
     vpar, hyd, eng = c.variator, c.hydraulics, c.engine
     b = signals.model_builder(f"baseline_controller_{launch}")
+    s = _symbolic_settings(b, s)
     v_ref = b.input("reference_speed")
     a_ref = b.input("reference_acceleration")
     meas = {n: b.input(f"measured_{n}") for n in MEASURED}
@@ -245,7 +279,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
                                                 hyd.primary_centrifugal_coefficient, w_p, 0.0)
     floor_law = s.clamping
     if s.clamping_strategy != "safety_factor":  # the margin's requirement, no floors
-        floor_law = dataclasses.replace(
+        floor_law = _replace_setting(
             s.clamping, safety_factor=s.optimal_clamping.margin, min_force=0.0,
             primary_min_force=s.optimal_loop.primary_reserve)
     f_p_floor = primary_force_floor(t_clamp, r_p, vpar, floor_law, f_p_centrifugal)
