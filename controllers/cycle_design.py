@@ -234,7 +234,7 @@ class _Kpis(cs.Callback):
     def __init__(self, evaluator: _Evaluator, n: int):
         cs.Callback.__init__(self)
         self.evaluator, self.n = evaluator, n
-        self._jacobian: _Jacobian | None = None
+        self._jacobians: list[_Jacobian] = []  # CasADi keeps only a reference: hold them
         self.construct("design_kpis", {})
 
     def get_n_in(self) -> int:
@@ -256,8 +256,8 @@ class _Kpis(cs.Callback):
         return True
 
     def get_jacobian(self, name: str, inames: list, onames: list, opts: dict) -> cs.Function:
-        self._jacobian = _Jacobian(self.evaluator, self.n)
-        return self._jacobian
+        self._jacobians.append(_Jacobian(self.evaluator, self.n))
+        return self._jacobians[-1]
 
 
 def optimise_design(cycle: cycle_data.DriveCycle | str = "wltc_class3b", *,
@@ -325,6 +325,7 @@ def optimise_design(cycle: cycle_data.DriveCycle | str = "wltc_class3b", *,
                        {"ipopt.hessian_approximation": "limited-memory",
                         "ipopt.max_iter": int(max_iter), "ipopt.tol": tol,
                         "ipopt.acceptable_tol": 10 * tol, "ipopt.print_level": 0,
+                        "ipopt.sb": "yes",
                         "print_time": False})
     sol = solver(x0=start / nominal, lbx=lo / nominal, ubx=hi / nominal, lbg=-np.inf,
                  ubg=limit)
