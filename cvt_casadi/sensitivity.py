@@ -224,13 +224,15 @@ class SensitivityAnalysis:
                                    "simulation_s": simulated, "sensitivity_s": elapsed})
         if on_grid:
             idx = plan.output_index
-            vals = np.zeros((idx.size, len(names)))
-            jacs = np.zeros((idx.size, len(names), len(self.parameters)))
-            for row, k in enumerate(idx):
-                v, j = fn(X[:, k], self._z_at(plan, X[:, k], k), plan.input_values[:, k],
-                          plan.p, S[k])
-                vals[row], jacs[row] = np.array(v).ravel(), np.array(j)
-            out.grid_time, out.grid_values, out.grid_jacobian = plan.t.copy(), vals, jacs
+            n, npar = idx.size, len(self.parameters)
+            Z = (np.column_stack([self._z_at(plan, X[:, k], k) for k in idx]) if model.nz
+                 else np.zeros((0, n)))
+            vals, jacs = fn.map(n)(X[:, idx], Z, plan.input_values[:, idx],
+                                   np.repeat(plan.p[:, None], n, axis=1),
+                                   np.hstack(list(S[idx])))
+            out.grid_time = plan.t.copy()
+            out.grid_values = np.array(vals).T
+            out.grid_jacobian = np.array(jacs).reshape(len(names), n, npar).transpose(1, 0, 2)
         return out
 
     # -- the pass -------------------------------------------------------------------------

@@ -20,7 +20,7 @@ PACKAGES = ("cvt_casadi", "controllers")
 CORE = ("cvt_casadi.model", "cvt_casadi.assembly", "cvt_casadi.simulate",
         "cvt_casadi.simulation", "cvt_casadi.linearize", "cvt_casadi.discretize",
         "cvt_casadi.results", "cvt_casadi._threading", "cvt_casadi._math", "cvt_casadi.units",
-        "cvt_casadi.codegen", "cvt_casadi.fmu")
+        "cvt_casadi.codegen", "cvt_casadi.fmu", "cvt_casadi.sensitivity")
 PHYSICS = ("cvt_casadi.components", "cvt_casadi.parameters", "cvt_casadi.presets",
            "cvt_casadi.powertrain", "cvt_casadi.geometry", "cvt_casadi.signals",
            "cvt_casadi.scenarios", "cvt_casadi.regime")

@@ -181,3 +181,17 @@ def test_integrator_failure_raises_simulation_error_with_time_and_partial():
     err = info.value
     assert 0.9 <= err.time <= 1.0 + 1e-6
     assert err.partial is not None and err.partial.t[-1] <= 1.0
+
+
+def test_a_terminated_run_is_refused_with_the_event_named():
+    b = ModelBuilder("guarded")
+    x = b.state("x", "m")
+    v = b.parameter("v", 1.0, "m/s")
+    b.ode("x", v + 0 * x)
+    b.event("wall", 2.0 - x, terminal=True)
+    model = b.build()
+    with pytest.raises(NotImplementedError, match=r"terminal event 'wall'"):
+        final_sensitivities(model, np.linspace(0.0, 3.0, 4), parameters=["v"], outputs=["x"])
+    s = final_sensitivities(model, [0.0, 1.0], parameters=["v"], outputs=["x"])
+    with pytest.raises(KeyError, match=r"no signal 'y'; signals: \['x'\]"):
+        s.gradient("y")
