@@ -44,7 +44,7 @@ def bench(duration: float, repeats: int, tol: float = 1e-6) -> dict:
     trace = cycles.load("wltc_class3b")
     if duration < trace.duration:
         trace = trace.slice(0.0, duration)
-    t, inputs = cd._t_grid(trace), reference_inputs(trace)
+    t, inputs = cd.cycle_grid(trace), reference_inputs(trace)
     rows = []
     for count in (1, 2, 4):
         names = cd.KPI_PARAMETERS[:count]

@@ -104,7 +104,8 @@ def design_model(parameters: Sequence[str] = KPI_PARAMETERS, *,
     return model, powertrain
 
 
-def _t_grid(cycle: cycle_data.DriveCycle, step: float = 1.0) -> np.ndarray:
+def cycle_grid(cycle: cycle_data.DriveCycle, step: float = 1.0) -> np.ndarray:
+    """Output grid of a cycle run [s]: ``step`` apart from its start (as ``run_cycle``)."""
     n = round(cycle.duration / step)
     return np.linspace(cycle.time[0], cycle.time[0] + n * step, n + 1)
 
@@ -134,7 +135,7 @@ def cycle_kpi_sensitivities(analysis: SensitivityAnalysis, cycle: cycle_data.Dri
     """
     engine = (car or passenger_car()).engine
     start = time.perf_counter()
-    s = analysis.run(_t_grid(cycle), reference_inputs(cycle), outputs=KPI_STATES,
+    s = analysis.run(cycle_grid(cycle), reference_inputs(cycle), outputs=KPI_STATES,
                      params=values)
     fuel, distance, slip, square = s.values
     j_fuel, j_dist, j_slip, j_square = s.jacobian

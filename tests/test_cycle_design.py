@@ -37,7 +37,7 @@ def design():
 
 def _kpis(model, values):
     """KPIs of a plain simulation of the design model (for the finite differences)."""
-    res = simulate(model, cd._t_grid(PIECE), cd.reference_inputs(PIECE), params=values,
+    res = simulate(model, cd.cycle_grid(PIECE), cd.reference_inputs(PIECE), params=values,
                    rtol=FD_TOL, atol=FD_TOL)
     fuel, distance = res.final("fuel_mass"), res.final("distance")
     return np.array([fuel_consumption_l_per_100km(fuel, distance, CAR.engine),
