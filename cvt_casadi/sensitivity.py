@@ -255,8 +255,15 @@ class SensitivityAnalysis:
                     stop = min(i1, plan.interval_of(pending[0][0]))
                 while k < stop:
                     n = _chunk(stop - k)
-                    self._grid_chunk(plan, X, S, k, k + n, res)
-                    calls += 1
+                    while True:  # a failing call is tried again on half the intervals
+                        calls += 1
+                        try:
+                            self._grid_chunk(plan, X, S, k, k + n, res)
+                            break
+                        except SimulationError:
+                            if n == 1:
+                                raise
+                            n //= 2
                     k += n
                 if k == i1:
                     break

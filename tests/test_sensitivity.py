@@ -195,3 +195,30 @@ def test_a_terminated_run_is_refused_with_the_event_named():
     s = final_sensitivities(model, [0.0, 1.0], parameters=["v"], outputs=["x"])
     with pytest.raises(KeyError, match=r"no signal 'y'; signals: \['x'\]"):
         s.gradient("y")
+
+
+def test_a_failure_in_the_sensitivity_pass_says_when_and_keeps_the_partial_result():
+    """The plain run succeeds; the sensitivity pass fails for calls starting after 1.5 s (a
+    failing integrator Function stands in for CVODES running out of steps).  The 30
+    intervals go in calls of 16 (0-1.6 s) and 8, 4, 2, 1 (all retried at 1.6 s)."""
+    analysis = SensitivityAnalysis(decay_model(), ["a"], **TIGHT)
+    real = analysis._grid_function
+
+    def failing(relative):
+        fn = real(relative)
+
+        def call(xs0, zs0, s0, p, u):
+            if p[-1] >= 1.5:  # the chunk's absolute start time
+                raise RuntimeError("CVODES returned flag CV_TOO_MUCH_WORK")
+            return fn(xs0, zs0, s0, p, u)
+        return call
+
+    analysis._grid_function = failing
+    with pytest.raises(SimulationError) as info:
+        analysis.run(np.linspace(0.0, 3.0, 31), {"u": 1.0}, outputs=["x"])
+    err = info.value
+    assert err.time == pytest.approx(1.6)
+    assert "sensitivity pass of 'decay'" in str(err)
+    assert "between t = 1.6 s and t = 1.7 s" in str(err)
+    assert "CV_TOO_MUCH_WORK" in err.solver_message
+    assert err.partial.t[-1] == pytest.approx(1.6) and err.state["x"] > 0
