@@ -125,13 +125,18 @@ class BaselineSettings:
     #: settings kept as symbolic parameters of the controller Model, named
     #: ``"<set>.<field>"`` with a set of :data:`SYMBOLIC_SETTINGS` (e.g.
     #: ``("clamping.safety_factor", "strategy.power_margin")``): simulations and sensitivities
-    #: vary them without rebuilding; the default () keeps every setting a number
+    #: vary them without rebuilding.  A plant parameter (a set of
+    #: :data:`cvt_casadi.powertrain.PARAMETER_SETS`, e.g. ``"driveline.final_drive_ratio"``)
+    #: that the Powertrain holds symbolic makes the controller's own knowledge of it (its
+    #: feedforward, torque and inertia estimates) follow the plant's parameter in
+    #: :func:`baseline_closed_loop`.  The default () keeps every setting a number and the
+    #: controller on the numeric car.
     symbolic: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        from cvt_casadi.powertrain import split_symbolic
+        from cvt_casadi.powertrain import PARAMETER_SETS, split_symbolic
 
-        split_symbolic(tuple(self.symbolic), SYMBOLIC_SETTINGS)
+        split_symbolic(tuple(self.symbolic), SYMBOLIC_SETTINGS + PARAMETER_SETS)
         if self.ratio_law not in RATIO_LAWS:
             raise ValueError(f"BaselineSettings.ratio_law = {self.ratio_law!r} is not allowed: "
                              f"must be one of {list(RATIO_LAWS)}")
@@ -166,10 +171,34 @@ def _symbolic_settings(b: Any, s: BaselineSettings) -> BaselineSettings:
     (parameters ``"<set>.<field>"``, their ranges from the field declarations)."""
     from cvt_casadi.powertrain import split_symbolic
 
-    fields = split_symbolic(tuple(s.symbolic), SYMBOLIC_SETTINGS)
+    names = tuple(n for n in s.symbolic if n.partition(".")[0] in SYMBOLIC_SETTINGS)
+    fields = split_symbolic(names, SYMBOLIC_SETTINGS)
     views = {group: b.parameters_from(getattr(s, group), names, prefix=f"{group}.")
              for group, names in fields.items() if names}
     return dataclasses.replace(s, **views) if views else s
+
+
+#: prefix of the controller's parameters that copy plant parameters (tied in the closed loop)
+KNOWLEDGE_PREFIX = "controller."
+
+
+class _CarKnowledge:
+    """The car as the controller sees it: parameter views of ``b`` for the plant fields
+    named in ``symbolic`` (parameters ``"controller.<set>.<field>"``), numbers otherwise."""
+
+    def __init__(self, b: Any, car: Any, symbolic: tuple[str, ...]):
+        from cvt_casadi.powertrain import PARAMETER_SETS, split_symbolic
+
+        names = tuple(n for n in symbolic if n.partition(".")[0] in PARAMETER_SETS)
+        self._car = car
+        self._views = {group: b.parameters_from(getattr(car, group), fields,
+                                                prefix=f"{KNOWLEDGE_PREFIX}{group}.")
+                       for group, fields in split_symbolic(names).items() if fields}
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return self._views[name] if name in self._views else getattr(self._car, name)
 
 
 def _replace_setting(settings: Any, **changes: float) -> Any:
@@ -190,6 +219,9 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     vpar, hyd, eng = c.variator, c.hydraulics, c.engine
     b = signals.model_builder(f"baseline_controller_{launch}")
     s = _symbolic_settings(b, s)
+    if any(n.partition(".")[0] not in SYMBOLIC_SETTINGS for n in s.symbolic):
+        c = _CarKnowledge(b, c, s.symbolic)
+        vpar, hyd, eng = c.variator, c.hydraulics, c.engine
     v_ref = b.input("reference_speed")
     a_ref = b.input("reference_acceleration")
     meas = {n: b.input(f"measured_{n}") for n in MEASURED}
@@ -380,6 +412,13 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
         raise ValueError(f"external_pressure = {external_pressure!r} is not allowed: must be "
                          "True or False")
     controller = baseline_controller(powertrain, settings)
+    known = [n for n in (settings.symbolic if settings else ())
+             if n.partition(".")[0] not in SYMBOLIC_SETTINGS]
+    missing = [n for n in known if n not in powertrain.model.names("parameter")]
+    if missing:
+        raise ValueError(f"BaselineSettings.symbolic names plant parameters {missing} that the "
+                         f"Powertrain does not hold symbolic (its symbolic = "
+                         f"{list(powertrain.symbolic)}): build it with symbolic=(...) too")
     connections = {f"measured_{n}": n for n in MEASURED}
     connections.update(throttle="throttle_request", brake="brake_request")
     if not external_pressure:
@@ -389,8 +428,13 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
         connections["lockup_command"] = "lockup_request"
     else:
         connections["clutch_command"] = "clutch_request"
-    return compose(f"closed_loop_{powertrain.launch}", [powertrain.model, controller],
+    loop = compose(f"closed_loop_{powertrain.launch}", [powertrain.model, controller],
                    connections)
+    if not known:
+        return loop
+    from cvt_casadi.sensitivity import tie_parameters
+
+    return tie_parameters(loop, {f"{KNOWLEDGE_PREFIX}{n}": n for n in known})
 
 
 def closed_loop_with_kpis(powertrain: Powertrain, settings: BaselineSettings | None = None,

@@ -74,8 +74,9 @@ def design_model(parameters: Sequence[str] = KPI_PARAMETERS, *,
     ----------
     parameters : sequence of str
         ``"<set>.<field>"`` names: plant sets of :data:`cvt_casadi.powertrain.PARAMETER_SETS`
-        become Powertrain parameters, :data:`controllers.closed_loop.SYMBOLIC_SETTINGS`
-        groups become controller parameters.
+        become Powertrain parameters (which the controller's feedforward and estimates
+        follow too), :data:`controllers.closed_loop.SYMBOLIC_SETTINGS` groups become
+        controller parameters.
     car : PassengerCar, optional
         Vehicle parameters (default :func:`cvt_casadi.presets.passenger_car`).
     launch : {"torque_converter", "dry_clutch"}
@@ -90,11 +91,12 @@ def design_model(parameters: Sequence[str] = KPI_PARAMETERS, *,
     """
     names = tuple(parameters)
     plant = tuple(n for n in names if n.partition(".")[0] in PARAMETER_SETS)
-    settings = tuple(n for n in names if n not in plant)
     powertrain = Powertrain(car or passenger_car(), launch, symbolic=plant)
     from .closed_loop import baseline_closed_loop
 
-    loop = baseline_closed_loop(powertrain, BaselineSettings(symbolic=settings))
+    # the controller knows the car it drives: its copies of the plant parameters are tied
+    # to the plant's (the design changes the car and the controller's calibration together)
+    loop = baseline_closed_loop(powertrain, BaselineSettings(symbolic=names))
     # one nominal per integral: fuel ~0.1-1 kg, distance and slip energy ~1e3-1e4
     loop = with_integrals(loop, {"fuel_mass": "fuel_rate"}, nominal=0.1)
     loop = with_integrals(loop, {"distance": "vehicle_speed"}, nominal=1e3)

@@ -42,7 +42,7 @@ from .simulation.integrators import AlgebraicSolver, IntegratorBank, integrator_
 from .simulation.simulator import Simulator
 
 __all__ = ["Sensitivities", "SensitivityAnalysis", "crossing_sensitivities",
-           "final_sensitivities", "with_integrands"]
+           "final_sensitivities", "tie_parameters", "with_integrands"]
 
 #: Grid intervals per integrator call of the sensitivity pass (power-of-two pieces of a
 #: stretch between events, so uniform grids share a few integrators).
@@ -694,3 +694,65 @@ def with_integrands(model: Model, integrands: Mapping[str, tuple[Any, str]], *,
     outputs = {s.name: model.symbol(s.name) for s in model.outputs}
     return Model(name or model.name, model.symbol_type, signals, symbols, ode=ode, alg=alg,
                  outputs=outputs, events=model.events)
+
+
+def tie_parameters(model: Model, ties: Mapping[str, str], *, name: str | None = None) -> Model:
+    """Replace parameters by others of equal value: ``{removed: kept}``.
+
+    Two parts of a composed model may each hold a parameter for one quantity (a controller's
+    own copy of a plant parameter); tying them makes one parameter drive both, so a
+    sensitivity or an optimiser varies the quantity consistently.
+
+    Parameters
+    ----------
+    model : Model
+        Any model.
+    ties : mapping of str to str
+        ``{parameter_to_remove: parameter_to_keep}``; both must be parameters with the same
+        value.
+    name : str, optional
+        Name of the new model (default: ``model.name``).
+
+    Returns
+    -------
+    Model
+        ``model`` without the removed parameters; every expression uses the kept ones.
+
+    Raises
+    ------
+    ModelError
+        An unknown name (listing the parameters), a self-tie, a chain or differing values.
+    """
+    from .model import Event, ModelError
+
+    params = model.names("parameter")
+    bad = sorted({n for pair in ties.items() for n in pair if n not in params})
+    if bad:
+        raise ModelError(f"tie_parameters: {bad} are not parameters of model '{model.name}'; "
+                         f"parameters: {params}")
+    chained = sorted(k for k, v in ties.items() if k == v or v in ties)
+    if chained:
+        raise ModelError(f"tie_parameters: {chained} are tied to themselves or to a removed "
+                         "parameter")
+    for removed, kept in ties.items():
+        a, b = model.signal(removed).value, model.signal(kept).value
+        if a != b:
+            raise ModelError(f"tie_parameters: '{removed}' = {a!r} and '{kept}' = {b!r} "
+                             "differ; tie parameters of equal value only")
+    if not ties:
+        return model
+    old = cs.vertcat(*[model.symbol(k) for k in ties])
+    new = cs.vertcat(*[model.symbol(v) for v in ties.values()])
+
+    def sub(expr: Any) -> Any:
+        return cs.substitute(expr, old, new)
+
+    signals = [s for s in model.signals.values() if s.name not in ties]
+    symbols = {s.name: model.symbol(s.name) for s in signals if s.kind != "output"}
+    ode = {s.name: sub(model.ode[k]) for k, s in enumerate(model.states)}
+    alg = {s.name: sub(model.alg[k]) for k, s in enumerate(model.algebraics)}
+    outputs = {s.name: sub(model.symbol(s.name)) for s in model.outputs}
+    events = [Event(e.name, sub(e.indicator), {k: sub(v) for k, v in e.reset.items()},
+                    e.terminal, e.description) for e in model.events]
+    return Model(name or model.name, model.symbol_type, signals, symbols, ode=ode, alg=alg,
+                 outputs=outputs, events=events)

@@ -108,8 +108,11 @@ def test_symbolic_settings_keep_the_default_behaviour():
         np.testing.assert_allclose(res[name], numeric[name], rtol=1e-7,
                                    atol=1e-7 * np.max(np.abs(numeric[name])))
     with pytest.raises(ValueError, match=r"'driver.kp' is not allowed: write '<set>.<field>' "
-                                         r"with a set in \['strategy', 'clamping'\]"):
+                                         r"with a set in \['strategy', 'clamping', 'engine'"):
         BaselineSettings(symbolic=("driver.kp",))
+    with pytest.raises(ValueError, match=r"plant parameters \['vehicle.mass'\] that the "
+                                         r"Powertrain does not hold symbolic"):
+        closed_loop_with_kpis(powertrain, BaselineSettings(symbolic=("vehicle.mass",)))
     with pytest.raises(ModelError, match=r"'margin' is not a numeric field of "
                                          r"StrategySettings; valid fields: \["):
         closed_loop_with_kpis(powertrain, BaselineSettings(symbolic=("strategy.margin",)))

@@ -222,3 +222,25 @@ def test_a_failure_in_the_sensitivity_pass_says_when_and_keeps_the_partial_resul
     assert "between t = 1.6 s and t = 1.7 s" in str(err)
     assert "CV_TOO_MUCH_WORK" in err.solver_message
     assert err.partial.t[-1] == pytest.approx(1.6) and err.state["x"] > 0
+
+
+def test_tied_parameters_drive_both_uses():
+    """``dx/dt = -a x - b x`` with ``b`` tied to ``a``: ``x = exp(-2 a t)``."""
+    from cvt_casadi.model import ModelError
+    from cvt_casadi.sensitivity import tie_parameters
+
+    b = ModelBuilder("twins")
+    x = b.state("x", "-", start=1.0)
+    a = b.parameter("a", 0.5, "1/s")
+    a_copy = b.parameter("b", 0.5, "1/s")
+    b.parameter("c", 0.7, "1/s")
+    b.ode("x", -a * x - a_copy * x)
+    model = tie_parameters(b.build(), {"b": "a"})
+    assert model.names("parameter") == ["a", "c"]
+    s = final_sensitivities(model, [0.0, 1.0], parameters=["a"], outputs=["x"], **TIGHT)
+    assert s.value("x") == pytest.approx(np.exp(-1.0), rel=1e-8)
+    assert s.gradient("x")["a"] == pytest.approx(-2.0 * np.exp(-1.0), rel=1e-7)
+    with pytest.raises(ModelError, match=r"\['d'\] are not parameters of model 'twins'"):
+        tie_parameters(b.build(), {"d": "a"})
+    with pytest.raises(ModelError, match=r"'c' = 0\.7 and 'a' = 0\.5 differ"):
+        tie_parameters(b.build(), {"c": "a"})
