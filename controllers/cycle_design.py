@@ -58,9 +58,10 @@ DESIGN_BOUNDS: dict[str, tuple[float, float, str]] = {
         1.0, 1.5, "below 1 the operating line point lacks the demanded power; above 1.5 "
         "the engine is held far above the operating line"),
 }
-#: 0-100 km/h limit of the example [s]: 0.8 s quicker than the car's 18.3 s (the example
-#: asks Ipopt to buy acceleration with the final drive and win the fuel back by strategy)
-ZERO_TO_HUNDRED_LIMIT = 17.5
+#: 0-100 km/h limit of the example [s]: 0.3 s quicker than the car's 18.3 s (Ipopt buys the
+#: acceleration with a shorter final drive, 17.6 s at the bound 7.0, and wins fuel back by
+#: the strategy settings)
+ZERO_TO_HUNDRED_LIMIT = 18.0
 #: 0-100 km/h launch: the driver is asked for 100 km/h per second up to 180 km/h (floors it)
 LAUNCH_DURATION = 30.0
 
