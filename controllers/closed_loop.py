@@ -173,8 +173,8 @@ def _symbolic_settings(b: Any, s: BaselineSettings) -> BaselineSettings:
 
     names = tuple(n for n in s.symbolic if n.partition(".")[0] in SYMBOLIC_SETTINGS)
     fields = split_symbolic(names, SYMBOLIC_SETTINGS)
-    views = {group: b.parameters_from(getattr(s, group), names, prefix=f"{group}.")
-             for group, names in fields.items() if names}
+    views = {group: b.parameters_from(getattr(s, group), chosen, prefix=f"{group}.")
+             for group, chosen in fields.items() if chosen}
     return dataclasses.replace(s, **views) if views else s
 
 

@@ -30,6 +30,7 @@ import casadi as cs
 import numpy as np
 
 from cvt_casadi import cycles as cycle_data
+from cvt_casadi import signals
 from cvt_casadi.components.engine import fuel_consumption_l_per_100km
 from cvt_casadi.model import Model, with_integrals
 from cvt_casadi.powertrain import PARAMETER_SETS, Powertrain
@@ -103,7 +104,8 @@ def design_model(parameters: Sequence[str] = KPI_PARAMETERS, *,
     loop = with_integrals(loop, {"distance": "vehicle_speed"}, nominal=1e3)
     loop = with_integrals(loop, {"slip_energy": "variator_slip_loss"}, nominal=1e3)
     error = loop.symbol("reference_speed") - loop.symbol("vehicle_speed")
-    model = with_integrands(loop, {"speed_error_square_integral": (error**2, "m^2/s")})
+    entry = signals.spec("speed_error_square_integral")  # unit from the vocabulary
+    model = with_integrands(loop, {entry.name: (error**2, entry.unit)}, nominal=entry.nominal)
     return model, powertrain
 
 

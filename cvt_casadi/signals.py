@@ -224,6 +224,8 @@ _CONTROL: tuple[tuple, ...] = (
     ("reference_speed", "m/s", 20.0, "drive-cycle reference vehicle speed"),
     ("reference_acceleration", "m/s^2", 1.0, "drive-cycle reference acceleration"),
     ("speed_error_integral", "m", 1.0, "driver: integral of the speed error"),
+    ("speed_error_square_integral", "m^2/s", 1.0,
+     "time integral of the squared speed error (reference minus vehicle speed)"),
     ("force_demand", "N", 1e3, "driver: tractive force demand"),
     ("power_demand_filtered", "W", 1e4, "strategy: low-passed wheel power demand"),
     ("shift_rate_filtered", "1/s", 1.0, "clamping: low-passed shift-rate estimate"),

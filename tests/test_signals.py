@@ -18,7 +18,7 @@ from cvt_casadi.powertrain import Powertrain
 CAR = presets.passenger_car()
 #: the SI units (and their products) signals may carry; no rpm, km/h, bar
 SI_UNITS = {"-", "rad", "rad/s", "rad/s^2", "m", "m/s", "m/s^2", "N", "N m", "N m/rad", "N/rad",
-            "Pa", "W", "J", "kg", "kg/s", "kg/J", "s", "1/s", "N s"}
+            "Pa", "W", "J", "kg", "kg/s", "kg/J", "s", "1/s", "N s", "m^2/s"}
 
 
 def _library_models():
