@@ -45,8 +45,12 @@ def _kpis(model, values):
                      math.sqrt(res.final("speed_error_square_integral") / 60.0) / KMH])
 
 
-def test_kpi_gradients_match_central_differences(design):
-    model, analysis = design
+def kpi_relative_errors(model, analysis):
+    """Sensitivity vs central-difference gradients of the three KPIs (rows: fuel L/100 km,
+    slip energy, speed-error RMS; columns: :data:`~controllers.cycle_design.KPI_PARAMETERS`).
+
+    ``python -c "from tests.test_cycle_design import report; report()"`` prints them.
+    """
     out = cd.cycle_kpi_sensitivities(analysis, PIECE)
     names = ("fuel_l_per_100km", "slip_energy_kj", "speed_error_rms_kmh")
     jac = np.array([[out["gradients"][k][p] for p in cd.KPI_PARAMETERS] for k in names])
@@ -55,7 +59,23 @@ def test_kpi_gradients_match_central_differences(design):
         value = model.signal(p).value
         h = FD_STEP * abs(value)
         fd[:, j] = (_kpis(model, {p: value + h}) - _kpis(model, {p: value - h})) / (2 * h)
-    relative = np.abs(jac - fd) / np.abs(fd)
+    return out, jac, fd, np.abs(jac - fd) / np.abs(fd)
+
+
+def report():
+    """Print the gradients and their relative errors (not a test)."""
+    model, _ = cd.design_model(cd.KPI_PARAMETERS)
+    analysis = SensitivityAnalysis(model, cd.KPI_PARAMETERS, rtol=TOL, atol=TOL)
+    _, jac, fd, relative = kpi_relative_errors(model, analysis)
+    np.set_printoptions(precision=4, linewidth=120)
+    print("parameters:", cd.KPI_PARAMETERS)
+    print("sensitivities:\n", jac, "\ncentral differences:\n", fd)
+    print("relative errors:\n", relative, "\nmax:", relative.max())
+
+
+def test_kpi_gradients_match_central_differences(design):
+    model, analysis = design
+    out, _, _, relative = kpi_relative_errors(model, analysis)
     assert np.max(relative) < 1e-4, relative
     assert out["kpis"]["fuel_l_per_100km"] == pytest.approx(_kpis(model, {})[0], rel=1e-7)
     # physics signs: a heavier car burns more fuel, a larger safety factor clamps harder
