@@ -22,7 +22,7 @@ from cvt_casadi._math import smooth_abs, smooth_clamp, smooth_max, smooth_step
 from cvt_casadi.components import engine, hydraulics, torque_converter
 from cvt_casadi.components import variator as var
 from cvt_casadi.components.operating_line import ool_speed_function
-from cvt_casadi.model import Model, compose
+from cvt_casadi.model import Model, ParameterView, compose, numeric_parameters
 from cvt_casadi.parameters import Parameters, quantity
 from cvt_casadi.powertrain import Powertrain
 from cvt_casadi.prediction import upstream_inertia
@@ -84,6 +84,10 @@ RATIO_LAWS = ("pi", "fuzzy", "lqr")
 CLAMPING_STRATEGIES = ("safety_factor", "optimal", "schedule")
 
 
+#: setting groups of :class:`BaselineSettings` whose fields may be symbolic parameters
+SYMBOLIC_SETTINGS = ("strategy", "clamping")
+
+
 #: plant signals the baseline controller reads (as inputs ``measured_<name>``)
 MEASURED = ("vehicle_speed", "engine_speed", "primary_speed", "secondary_speed", "ratio",
             "engine_torque", "primary_force", "secondary_force", "pump_torque")
@@ -118,8 +122,21 @@ class BaselineSettings:
     optimal_clamping: OptimalClampingSettings = dataclasses.field(
         default_factory=OptimalClampingSettings)
     optimal_loop: OptimalClampingLoop = dataclasses.field(default_factory=OptimalClampingLoop)
+    #: settings kept as symbolic parameters of the controller Model, named
+    #: ``"<set>.<field>"`` with a set of :data:`SYMBOLIC_SETTINGS` (e.g.
+    #: ``("clamping.safety_factor", "strategy.power_margin")``): simulations and sensitivities
+    #: vary them without rebuilding.  A plant parameter (a set of
+    #: :data:`cvt_casadi.powertrain.PARAMETER_SETS`, e.g. ``"driveline.final_drive_ratio"``)
+    #: that the Powertrain holds symbolic makes the controller's own knowledge of it (its
+    #: feedforward, torque and inertia estimates) follow the plant's parameter in
+    #: :func:`baseline_closed_loop`.  The default () keeps every setting a number and the
+    #: controller on the numeric car.
+    symbolic: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from cvt_casadi.powertrain import PARAMETER_SETS, split_symbolic
+
+        split_symbolic(tuple(self.symbolic), SYMBOLIC_SETTINGS + PARAMETER_SETS)
         if self.ratio_law not in RATIO_LAWS:
             raise ValueError(f"BaselineSettings.ratio_law = {self.ratio_law!r} is not allowed: "
                              f"must be one of {list(RATIO_LAWS)}")
@@ -149,6 +166,51 @@ def _clip01(x: Any, width: float) -> Any:
     return smooth_clamp(x, 0.0, 1.0, width)
 
 
+def _symbolic_settings(b: Any, s: BaselineSettings) -> BaselineSettings:
+    """``s`` with the groups named in ``s.symbolic`` replaced by parameter views of ``b``
+    (parameters ``"<set>.<field>"``, their ranges from the field declarations)."""
+    from cvt_casadi.powertrain import split_symbolic
+
+    names = tuple(n for n in s.symbolic if n.partition(".")[0] in SYMBOLIC_SETTINGS)
+    fields = split_symbolic(names, SYMBOLIC_SETTINGS)
+    views = {group: b.parameters_from(getattr(s, group), chosen, prefix=f"{group}.")
+             for group, chosen in fields.items() if chosen}
+    return dataclasses.replace(s, **views) if views else s
+
+
+#: prefix of the controller's parameters that copy plant parameters (tied in the closed loop)
+KNOWLEDGE_PREFIX = "controller."
+
+
+class _CarKnowledge:
+    """The car as the controller sees it: parameter views of ``b`` for the plant fields
+    named in ``symbolic`` (parameters ``"controller.<set>.<field>"``), numbers otherwise."""
+
+    def __init__(self, b: Any, car: Any, symbolic: tuple[str, ...]):
+        from cvt_casadi.powertrain import PARAMETER_SETS, split_symbolic
+
+        names = tuple(n for n in symbolic if n.partition(".")[0] in PARAMETER_SETS)
+        self._car = car
+        self._views = {group: b.parameters_from(getattr(car, group), fields,
+                                                prefix=f"{KNOWLEDGE_PREFIX}{group}.")
+                       for group, fields in split_symbolic(names).items() if fields}
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return self._views[name] if name in self._views else getattr(self._car, name)
+
+
+def _replace_setting(settings: Any, **changes: float) -> Any:
+    """``dataclasses.replace`` of a settings group that may be a ParameterView: the changed
+    fields become numbers, the other symbolic fields stay symbols."""
+    if not isinstance(settings, ParameterView):
+        return dataclasses.replace(settings, **changes)
+    numeric = dataclasses.replace(numeric_parameters(settings), **changes)
+    return ParameterView(numeric, {k: v for k, v in settings._symbols.items()
+                                   if k not in changes})
+
+
 def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | None = None
                         ) -> Model:
     """The baseline controller as a Model (inputs: references and ``measured_*`` signals)."""
@@ -156,6 +218,10 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
     c, launch = powertrain.params, powertrain.launch
     vpar, hyd, eng = c.variator, c.hydraulics, c.engine
     b = signals.model_builder(f"baseline_controller_{launch}")
+    s = _symbolic_settings(b, s)
+    if any(n.partition(".")[0] not in SYMBOLIC_SETTINGS for n in s.symbolic):
+        c = _CarKnowledge(b, c, s.symbolic)
+        vpar, hyd, eng = c.variator, c.hydraulics, c.engine
     v_ref = b.input("reference_speed")
     a_ref = b.input("reference_acceleration")
     meas = {n: b.input(f"measured_{n}") for n in MEASURED}
@@ -245,7 +311,7 @@ def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | Non
                                                 hyd.primary_centrifugal_coefficient, w_p, 0.0)
     floor_law = s.clamping
     if s.clamping_strategy != "safety_factor":  # the margin's requirement, no floors
-        floor_law = dataclasses.replace(
+        floor_law = _replace_setting(
             s.clamping, safety_factor=s.optimal_clamping.margin, min_force=0.0,
             primary_min_force=s.optimal_loop.primary_reserve)
     f_p_floor = primary_force_floor(t_clamp, r_p, vpar, floor_law, f_p_centrifugal)
@@ -346,6 +412,13 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
         raise ValueError(f"external_pressure = {external_pressure!r} is not allowed: must be "
                          "True or False")
     controller = baseline_controller(powertrain, settings)
+    known = [n for n in (settings.symbolic if settings else ())
+             if n.partition(".")[0] not in SYMBOLIC_SETTINGS]
+    missing = [n for n in known if n not in powertrain.model.names("parameter")]
+    if missing:
+        raise ValueError(f"BaselineSettings.symbolic names plant parameters {missing} that the "
+                         f"Powertrain does not hold symbolic (its symbolic = "
+                         f"{list(powertrain.symbolic)}): build it with symbolic=(...) too")
     connections = {f"measured_{n}": n for n in MEASURED}
     connections.update(throttle="throttle_request", brake="brake_request")
     if not external_pressure:
@@ -355,8 +428,13 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
         connections["lockup_command"] = "lockup_request"
     else:
         connections["clutch_command"] = "clutch_request"
-    return compose(f"closed_loop_{powertrain.launch}", [powertrain.model, controller],
+    loop = compose(f"closed_loop_{powertrain.launch}", [powertrain.model, controller],
                    connections)
+    if not known:
+        return loop
+    from cvt_casadi.sensitivity import tie_parameters
+
+    return tie_parameters(loop, {f"{KNOWLEDGE_PREFIX}{n}": n for n in known})
 
 
 def closed_loop_with_kpis(powertrain: Powertrain, settings: BaselineSettings | None = None,
