@@ -59,7 +59,7 @@ Modes (inputs as in seed 000)
     (Mode A): ``w1`` prescribed, the torque ``T_in`` that holds it is an output, primary force
     as Mode B.  Every axial force is a commanded force ``>= 0`` through the actuator lag.
 
-Guards (terminal events): a pulley stalled, gross slip (``|u|`` beyond
+Guards (terminal events): a pulley stalled (below ``stall_speed``), gross slip (``|u|`` beyond
 ``gross_slip_limit``), lost flank contact (the smallest pressure on a wrap reaching zero),
 self-locking (``Q sin(b) - mu cos(psi)`` below ``self_locking_margin`` anywhere on a wrap).
 The radius limits start the forced steady state (``w = 0``, the end stop takes the rest of the
@@ -76,6 +76,7 @@ import casadi as cs
 import numpy as np
 
 from .. import geometry, signals
+from .._math import smooth_abs
 from ..model import Model
 from ..parameters import TransientCase, TransientVariatorParams
 from .transient_common import check_inputs
@@ -83,8 +84,19 @@ from .variator_cmm import sattler_factor, sliding_field, sliding_plane_factor, w
 
 SIDES = ("primary", "secondary")
 SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |R_s dot| above this counts as "shift" in the phase output
+SURFACE_FLOOR = 0.05  # m/s: floor of the surface speed in the slip normalisation
 #: parameter name of the primary force held in Modes A and B
 HELD_FORCE = "case.primary_force"
+
+
+def surface_speed(speed: Any, radius: Any) -> Any:
+    """Pulley surface speed ``|w R|`` floored at :data:`SURFACE_FLOOR` [m/s] (smoothly).
+
+    The slip, the shift speed and the regularisation are per surface speed; the floor keeps
+    them finite when a pulley stops (beyond the stall guard), and changes nothing measurable
+    above it (relative ``(floor / w R)^2 / 2``, 3e-5 at 7 m/s).
+    """
+    return smooth_abs(speed * radius, SURFACE_FLOOR)
 
 
 def _trapezoid(values: Any, step: Any) -> Any:
@@ -125,8 +137,8 @@ def pulley_wrap(radius: Any, speed: Any, belt_speed: Any, shift: Any, theta_c: A
     n = int(params.wrap_nodes)
     theta = wrap * cs.DM(np.linspace(0.0, 1.0, n + 1))
     step = wrap / n
-    surface = speed * radius
-    slip = (belt_speed - surface) / surface
+    surface = surface_speed(speed, radius)
+    slip = (belt_speed - speed * radius) / surface
     d = sattler_factor(beta) * params.deformation_amplitude
     # eq. 2.29's -w theta: an inextensible belt on a growing arc slows down along it by
     # R_dot theta (belt_speed is the speed where it enters this wrap)
@@ -217,9 +229,9 @@ def equations(params: TransientVariatorParams, mode: str, x: dict[str, Any],
     strand = cs.sqrt(a * a - (r2 - r1) ** 2)
     length = alpha1 * r1 + alpha2 * r2 + 2.0 * strand  # == geometry.belt_length
     r1dot = x["primary_radial_speed"]
-    shift1 = r1dot / (w1 * r1)
+    shift1 = r1dot / surface_speed(w1, r1)
     r2dot = -alpha1 / alpha2 * r1dot  # constant belt length
-    shift2 = r2dot / (w2 * r2)
+    shift2 = r2dot / surface_speed(w2, r2)
     # belt speed: v on the strand S -> P; the wraps' growth slows it on the way round
     # (inextensible belt): v - alpha1 r1_dot on the strand Q -> R, back to v at P
     wp = pulley_wrap(r1, w1, v, shift1, x["primary_wedge_centre"], alpha1, p)
@@ -254,7 +266,9 @@ def equations(params: TransientVariatorParams, mode: str, x: dict[str, Any],
     loss2 = _sliding_power(ws, normal2, s2, ws["v_r"], ws["v_t"], p)
     def1 = _sliding_power(wp, normal1, s1, wp["v_r_def"], wp["v_t_def"], p)
     def2 = _sliding_power(ws, normal2, s2, ws["v_r_def"], ws["v_t_def"], p)
-    drag1, drag2 = -def1 / w1, -def2 / w2
+    # drag torque = -(deformation sliding power) / w, floored near a standing pulley
+    drag1 = -def1 * w1 * r1**2 / surface_speed(w1, r1) ** 2
+    drag2 = -def2 * w2 * r2**2 / surface_speed(w2, r2) ** 2
     t_load = u["load_torque"]
     w2dot = (-t_load + tau2 + drag2) / p.secondary_inertia
     if mode == "primary_speed":
@@ -631,9 +645,9 @@ def belt_variator_model(params: TransientVariatorParams, case: TransientCase,
         b.event(f"{side}_radius_max", hi - radius + locked, lock,
                 description=f"{side} radius reaches {p.upper_limit_factor:g} r_max")
     limit = p.gross_slip_limit
-    guards = {"secondary_pulley_stalled": x["secondary_speed"] - p.speed_floor}
+    guards = {"secondary_pulley_stalled": x["secondary_speed"] - p.stall_speed}
     if mode != "primary_speed":
-        guards["primary_pulley_stalled"] = x["primary_speed"] - p.speed_floor
+        guards["primary_pulley_stalled"] = x["primary_speed"] - p.stall_speed
     for side in SIDES:
         slip = eq[f"{side}_tangential_slip"]
         guards.update({f"{side}_gross_slip_low": slip + limit,

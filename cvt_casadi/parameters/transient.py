@@ -68,6 +68,10 @@ class TransientVariatorParams(Parameters):
         "-", low=0.0, high=1.0, default=0.05,
         description="belt closure guard: |belt slip| beyond this is gross slip (assumption: "
                     "push belts peak in traction at 1-2 % slip)")
+    stall_speed: float = quantity(
+        "rad/s", low=0.0, high=1e3, default=10.0,
+        description="belt closure guard: a pulley slower than this has stalled (assumption: "
+                    "~100 rpm, where the slip u = (V - w R) / (w R) loses its meaning)")
     wrap_nodes: int = quantity("-", low=2, high=2000, default=16,
                                description="belt closure: intervals of each wrap's grid")
     slip_parameter_band: tuple[float, float] = (0.05, 5.0)
