@@ -38,6 +38,13 @@ def damper_stiffness(theta_d: Any, params: ClutchParams) -> Any:
 
     ``k_1`` for ``|theta_d| < theta_1``, ``k_2`` beyond, each step smoothed over
     ``stiffness_transition_width``; even in ``theta_d``.
+
+    Parameters
+    ----------
+    theta_d : float, array or casadi expression
+        Damper deflection ``theta_cl - theta_t`` [rad].
+    params : ClutchParams
+        Dry-clutch and damper parameters.
     """
     k1, k2 = params.damper_stiffness_stage1, params.damper_stiffness_stage2
     theta_1, width = params.damper_transition_angle, params.stiffness_transition_width
@@ -50,6 +57,13 @@ def damper_spring_torque(theta_d: Any, params: ClutchParams) -> Any:
 
     Tends to ``k_1 theta_d`` below the transition and to
     ``sign(theta_d) (k_1 theta_1 + k_2 (|theta_d| - theta_1))`` above it.
+
+    Parameters
+    ----------
+    theta_d : float, array or casadi expression
+        Damper deflection ``theta_cl - theta_t`` [rad].
+    params : ClutchParams
+        Dry-clutch and damper parameters.
     """
     k1, k2 = params.damper_stiffness_stage1, params.damper_stiffness_stage2
     theta_1, width = params.damper_transition_angle, params.stiffness_transition_width
@@ -62,6 +76,15 @@ def damper_torque(theta_d: Any, theta_d_rate: Any, params: ClutchParams) -> Any:
 
     ``theta_d`` [rad] is the deflection ``theta_cl - theta_t``, ``theta_d_rate = w_cl - w_t``
     [rad/s] (seed 001 eqs. 4-6); odd in ``(theta_d, theta_d_rate)``.
+
+    Parameters
+    ----------
+    theta_d : float, array or casadi expression
+        Damper deflection ``theta_cl - theta_t`` [rad].
+    theta_d_rate : float, array or casadi expression
+        Deflection rate ``w_cl - w_t`` [rad/s].
+    params : ClutchParams
+        Dry-clutch and damper parameters.
     """
     return damper_spring_torque(theta_d, params) + params.damper_damping * theta_d_rate
 
@@ -71,6 +94,15 @@ def clutch_friction_torque(slip_speed: Any, normal_force: Any, params: ClutchPar
 
     ``mu R_eff F_n tanh(slip / slip_speed_width)`` with ``slip_speed = w_e - w_cl`` [rad/s]
     and ``normal_force = F_n`` [N]: odd in the slip, bounded by ``mu R_eff F_n``.
+
+    Parameters
+    ----------
+    slip_speed : float, array or casadi expression
+        Slip speed ``w_e - w_cl`` [rad/s].
+    normal_force : float, array or casadi expression
+        Normal (clamp) force ``F_n`` on the disc [N].
+    params : ClutchParams
+        Dry-clutch and damper parameters.
     """
     m = backend(slip_speed, normal_force)
     return (params.friction_coefficient * params.effective_radius * normal_force
@@ -87,6 +119,21 @@ def add_dry_clutch(asm: Assembly, p: Any, *, engine: str = "engine_speed",
     input ``clutch_command`` [-] in ``[0, 1]`` (default closed); puts the friction torque
     ``-T_cl`` on the engine shaft, ``T_cl - T_d`` on the disc and the damper torque ``T_d`` on
     the transmission shaft.
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the clutch is added to.
+    p : ClutchParams or parameter view
+        Clutch parameters, numeric or a parameter view with symbolic fields.
+    engine : str
+        Name of the engine-side shaft (speed signal).
+    transmission : str
+        Name of the transmission input shaft the damper drives.
+    initial_disc_speed : float
+        Start value of the disc speed [rad/s].
+    initial_deflection : float
+        Start value of the damper deflection [rad].
     """
     w_cl = asm.shaft("clutch_disc_speed", start=initial_disc_speed)
     theta_d = asm.state("damper_deflection", start=initial_deflection)

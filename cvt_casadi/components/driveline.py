@@ -34,7 +34,15 @@ def _efficiency_factor(power: Any, efficiency: Any, width: Any) -> Any:
 
 
 def final_drive_input_speed(wheel_speed: Any, driveline: DrivelineParams) -> Any:
-    """Final-drive input (CVT secondary side) speed ``i_0 w_w`` [rad/s]."""
+    """Final-drive input (CVT secondary side) speed ``i_0 w_w`` [rad/s].
+
+    Parameters
+    ----------
+    wheel_speed : float, array or casadi expression
+        Wheel speed [rad/s].
+    driveline : DrivelineParams
+        ``final_drive_ratio`` and ``final_drive_efficiency``.
+    """
     return driveline.final_drive_ratio * wheel_speed
 
 
@@ -68,6 +76,17 @@ def final_drive_load_torque(wheel_torque: Any, wheel_speed: Any, driveline: Driv
     puts on the CVT output shaft (wheel power ``T_w w_w > 0``: the input supplies
     ``P / eta_0``; back-driven: it receives ``eta_0 |P|``).  Away from zero power it inverts
     :func:`final_drive_torque`.
+
+    Parameters
+    ----------
+    wheel_torque : float, array or casadi expression
+        Torque demanded at the wheels [N m].
+    wheel_speed : float, array or casadi expression
+        Wheel speed [rad/s].
+    driveline : DrivelineParams
+        ``final_drive_ratio`` and ``final_drive_efficiency``.
+    loss : DrivelineLossParams
+        ``power_flow_width`` [W] of the smooth power-flow direction.
     """
     factor = _efficiency_factor(wheel_torque * wheel_speed, driveline.final_drive_efficiency,
                                 loss.power_flow_width)
@@ -76,7 +95,19 @@ def final_drive_load_torque(wheel_torque: Any, wheel_speed: Any, driveline: Driv
 
 def final_drive_power_loss(input_torque: Any, input_speed: Any, driveline: DrivelineParams,
                            loss: DrivelineLossParams = _DEFAULT_LOSS) -> Any:
-    """Power lost in the final drive ``T_in w_in - T_w w_w >= 0`` [W]."""
+    """Power lost in the final drive ``T_in w_in - T_w w_w >= 0`` [W].
+
+    Parameters
+    ----------
+    input_torque : float, array or casadi expression
+        Torque into the final drive (CVT output shaft) [N m].
+    input_speed : float, array or casadi expression
+        Final-drive input speed [rad/s].
+    driveline : DrivelineParams
+        ``final_drive_ratio`` and ``final_drive_efficiency``.
+    loss : DrivelineLossParams
+        ``power_flow_width`` [W] of the smooth power-flow direction.
+    """
     out = final_drive_torque(input_torque, input_speed, driveline, loss)
     return input_torque * input_speed - out * input_speed / driveline.final_drive_ratio
 
@@ -89,6 +120,19 @@ def add_final_drive(asm: Assembly, driveline: Any, loss: Any = _DEFAULT_LOSS, *,
     :func:`final_drive_torque` (efficiency in the direction of power flow) and the inertias
     on the input shaft are reflected by ``i_0^2``.  Publishes ``wheel_torque``,
     ``wheel_power`` and ``final_drive_loss`` once the torques are known (at build).
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the final drive is added to.
+    driveline : DrivelineParams or parameter view
+        Final drive and wheel inertia, numeric or a parameter view with symbolic fields.
+    loss : DrivelineLossParams
+        ``power_flow_width`` [W] of the smooth power-flow direction.
+    input_shaft : str
+        Name of the input shaft (the CVT secondary).
+    wheel : str
+        Name of the wheel shaft.
     """
     def transmit(torque: Any) -> Any:
         w_in = asm.speed(input_shaft)
@@ -103,12 +147,24 @@ def add_final_drive(asm: Assembly, driveline: Any, loss: Any = _DEFAULT_LOSS, *,
 
 
 def differential_torques(carrier_torque: Any) -> tuple[Any, Any]:
-    """Open differential: left and right half-shaft torques ``(T / 2, T / 2)`` [N m]."""
+    """Open differential: left and right half-shaft torques ``(T / 2, T / 2)`` [N m].
+
+    Parameters
+    ----------
+    carrier_torque : float, array or casadi expression
+        Torque on the differential carrier [N m].
+    """
     return 0.5 * carrier_torque, 0.5 * carrier_torque
 
 
 def differential_carrier_speed(left_speed: Any, right_speed: Any) -> Any:
-    """Open differential: carrier speed ``(w_l + w_r) / 2`` [rad/s]."""
+    """Open differential: carrier speed ``(w_l + w_r) / 2`` [rad/s].
+
+    Parameters
+    ----------
+    left_speed, right_speed : float, array or casadi expression
+        Left and right half-shaft speeds [rad/s].
+    """
     return 0.5 * (left_speed + right_speed)
 
 

@@ -162,6 +162,13 @@ def full_load_torque(speed: Any, params: EngineParams) -> Any:
     maximum power ``rated_power`` at ``rated_speed`` and ``idle_full_load_torque`` at idle;
     ``A``, ``D``, ``beta`` are solved from these anchors (:func:`full_load_shape`).  Smooth
     (C-infinity) in ``w``.
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     p = numeric_parameters(params)
     a, d, beta = full_load_shape(p)
@@ -173,6 +180,13 @@ def motoring_torque(speed: Any, params: EngineParams) -> Any:
 
     Negative for ``w > 0``: friction and pumping drag.  ``sgn`` and ``|w|`` are smoothed over
     ``motoring_speed_width`` so the drag is odd and regular through standstill.
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(speed, params.motoring_torque_constant, params.motoring_torque_linear,
                 params.motoring_torque_quadratic)
@@ -183,7 +197,15 @@ def motoring_torque(speed: Any, params: EngineParams) -> Any:
 
 
 def friction_torque(speed: Any, params: EngineParams) -> Any:
-    """Friction and pumping torque ``T_fr = -T_mot(w)`` [N m] (positive when turning)."""
+    """Friction and pumping torque ``T_fr = -T_mot(w)`` [N m] (positive when turning).
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
+    """
     return -motoring_torque(speed, params)
 
 
@@ -192,6 +214,13 @@ def throttle_characteristic(throttle: Any, params: EngineParams) -> Any:
 
     ``g(0) = 0``, ``g(1) = 1``, strictly increasing; ``k = throttle_progressivity`` (``k -> 0``
     gives ``g = a``).
+
+    Parameters
+    ----------
+    throttle : float, array or casadi expression
+        Throttle position [-], in ``[0, 1]``.
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(throttle, params.throttle_progressivity)
     k = params.throttle_progressivity
@@ -203,6 +232,15 @@ def steady_torque(throttle: Any, speed: Any, params: EngineParams) -> Any:
 
     ``throttle`` in [0, 1]: 0 gives the motoring torque, 1 the full-load torque.  This is the
     ``T_s(alpha, w_e)`` of seed 004 eq. 1.
+
+    Parameters
+    ----------
+    throttle : float, array or casadi expression
+        Throttle position [-], in ``[0, 1]``.
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     t_mot = motoring_torque(speed, params)
     return t_mot + throttle_characteristic(throttle, params) * (
@@ -214,6 +252,15 @@ def throttle_for_torque(torque: Any, speed: Any, params: EngineParams) -> Any:
 
     ``a = -ln(1 - g (1 - e^(-k))) / k`` with ``g = (T - T_mot) / (T_full - T_mot)``; a torque
     between the motoring and the full-load torque gives ``a`` in [0, 1] (no clipping).
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Steady brake torque wanted [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(torque, speed, params.throttle_progressivity)
     t_mot = motoring_torque(speed, params)
@@ -223,7 +270,15 @@ def throttle_for_torque(torque: Any, speed: Any, params: EngineParams) -> Any:
 
 
 def engine_power(torque: Any, speed: Any) -> Any:
-    """Brake power ``P = T w`` [W] from torque [N m] and speed [rad/s]."""
+    """Brake power ``P = T w`` [W] from torque [N m] and speed [rad/s].
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Brake torque [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    """
     return torque * speed
 
 
@@ -233,6 +288,13 @@ def indicated_efficiency(speed: Any, params: EngineParams) -> Any:
 
     Peaks at ``efficiency_peak_speed`` (heat losses lower it at low speed, charge-exchange and
     combustion-duration losses at high speed); positive for every speed.
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(speed, params.peak_indicated_efficiency, params.efficiency_peak_speed,
                 params.efficiency_speed_curvature)
@@ -247,6 +309,15 @@ def enrichment_factor(torque: Any, speed: Any, params: EngineParams) -> Any:
 
     Extra fuel of rich mixture near full load (component protection and maximum torque), which
     pushes the BSFC minimum below full load; smooth over ``enrichment_width``.
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Brake torque [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     load = torque / full_load_torque(speed, params)
     return 1.0 + params.enrichment_gain * _softplus(load - params.enrichment_onset_load,
@@ -260,6 +331,15 @@ def fuel_rate(torque: Any, speed: Any, params: EngineParams) -> Any:
     indicated efficiency, with ``max(., 0)`` smoothed over ``fuel_cut_width`` (fuel cut in
     motoring, where ``T = T_mot = -T_fr``) and ``|w|`` over ``motoring_speed_width``.
     Always positive; practically zero at closed throttle.
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Brake torque [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(torque, speed, params.fuel_lower_heating_value)
     indicated = torque + friction_torque(speed, params)
@@ -272,23 +352,63 @@ def fuel_rate(torque: Any, speed: Any, params: EngineParams) -> Any:
 
 
 def bsfc(torque: Any, speed: Any, params: EngineParams) -> Any:
-    """Brake-specific fuel consumption ``m_f / (T w)`` [kg/J]; meaningful for ``T w > 0``."""
+    """Brake-specific fuel consumption ``m_f / (T w)`` [kg/J]; meaningful for ``T w > 0``.
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Brake torque [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
+    """
     return fuel_rate(torque, speed, params) / engine_power(torque, speed)
 
 
 def bsfc_g_per_kwh(torque: Any, speed: Any, params: EngineParams) -> Any:
-    """Brake-specific fuel consumption [g/kWh] (the plotting unit of :func:`bsfc`)."""
+    """Brake-specific fuel consumption [g/kWh] (the plotting unit of :func:`bsfc`).
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Brake torque [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
+    """
     return G_PER_KWH * bsfc(torque, speed, params)
 
 
 def brake_efficiency(torque: Any, speed: Any, params: EngineParams) -> Any:
-    """Brake efficiency ``T w / (m_f LHV)`` [-]."""
+    """Brake efficiency ``T w / (m_f LHV)`` [-].
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Brake torque [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
+    """
     return engine_power(torque, speed) / (fuel_rate(torque, speed, params)
                                           * params.fuel_lower_heating_value)
 
 
 def fuel_consumption_l_per_100km(fuel_mass: Any, distance: Any, params: EngineParams) -> Any:
-    """Fuel consumption [L/100 km] from burnt fuel mass [kg] over ``distance`` [m]."""
+    """Fuel consumption [L/100 km] from burnt fuel mass [kg] over ``distance`` [m].
+
+    Parameters
+    ----------
+    fuel_mass : float, array or casadi expression
+        Burnt fuel mass [kg].
+    distance : float, array or casadi expression
+        Distance driven [m], ``> 0``.
+    params : EngineParams
+        Engine parameters.
+    """
     return fuel_mass / params.fuel_density * 1e3 / (distance / 1e5)
 
 
@@ -299,6 +419,13 @@ def delayed_torque(delay_state: Any, steady: Any) -> Any:
     ``e^(-tau s) ~ (1 - tau s/2) / (1 + tau s/2) = -1 + 2 / (1 + tau s/2)``, so with the state
     ``x_d = T_s / (1 + tau s/2)`` the delayed torque is ``2 x_d - T_s``; it jumps by ``-dT_s``
     at a step (the non-minimum-phase zero of the Pade approximation).
+
+    Parameters
+    ----------
+    delay_state : float, array or casadi expression
+        Pade state ``x_d`` (``engine_torque_delay_state``) [N m].
+    steady : float, array or casadi expression
+        Steady torque ``T_s`` entering the dead time [N m].
     """
     return 2.0 * delay_state - steady
 
@@ -314,6 +441,17 @@ def torque_dynamics(delay_state: Any, torque: Any, steady: Any,
 
     ``T_l`` is the lagged torque before the engine limits (:func:`delivered_torque`).  At
     steady state ``x_d = T_l = T_s``.
+
+    Parameters
+    ----------
+    delay_state : float, array or casadi expression
+        Pade state ``x_d`` (``engine_torque_delay_state``) [N m].
+    torque : float, array or casadi expression
+        Lagged torque ``T_l`` (``engine_torque_lagged``) [N m].
+    steady : float, array or casadi expression
+        Steady torque ``T_s`` from the map [N m].
+    params : EngineParams
+        Engine parameters.
 
     Returns
     -------
@@ -334,6 +472,13 @@ def fuel_cut_factor(speed: Any, params: EngineParams) -> Any:
     cut takes effect within a combustion cycle, far faster than the manifold lag), so the
     limited speed is a first-order equilibrium below ``max_speed`` without chattering, and
     the model stays differentiable for linearisation, discretisation and optimisation.
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(speed)
     band = params.rev_limiter_band
@@ -351,6 +496,15 @@ def delivered_torque(lagged: Any, speed: Any, params: EngineParams) -> Any:
     ``T_l = T_full``).  ``T_c - T_full = -(d - 2 e)^2 / (4 e) <= 0`` on the blend, so
     ``T_e <= T_full(w)`` and the power ``T_e w`` never exceeds the full-load power at that
     speed (``w > 0``).
+
+    Parameters
+    ----------
+    lagged : float, array or casadi expression
+        Lagged torque ``T_l`` before the engine limits [N m].
+    speed : float, array or casadi expression
+        Engine (crankshaft) speed [rad/s].
+    params : EngineParams
+        Engine parameters.
     """
     m = backend(lagged, speed)
     t_full = full_load_torque(speed, params)
@@ -373,6 +527,19 @@ def add_engine(asm: Assembly, p: Any, *, shaft: str = "engine_speed",
     full-load clip and rev limiter, output ``engine_torque``) and the inertia ``J_e`` on the
     shaft and publishes the map, power and fuel outputs.  ``p`` is an
     :class:`~cvt_casadi.parameters.engine.EngineParams` or a parameter view of one.
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the engine is added to.
+    p : EngineParams or parameter view
+        Engine parameters, numeric or a parameter view with symbolic fields.
+    shaft : str
+        Name of the shaft (speed signal) the engine drives.
+    initial_torque : float
+        Start value of both torque states [N m].
+    initial_throttle : float
+        Default value of the ``throttle`` input [-].
     """
     w = asm.speed(shaft)
     x_d = asm.state(DELAY_STATE, start=initial_torque)
@@ -403,7 +570,13 @@ def add_engine(asm: Assembly, p: Any, *, shaft: str = "engine_speed",
 
 
 def check_symbolic_fields(symbolic: tuple[str, ...]) -> None:
-    """Refuse symbolic full-load anchors (their curve shape is solved numerically)."""
+    """Refuse symbolic full-load anchors (their curve shape is solved numerically).
+
+    Parameters
+    ----------
+    symbolic : tuple of str
+        Engine fields requested as symbolic parameters.
+    """
     fixed = sorted(set(symbolic) & set(FULL_LOAD_FIELDS))
     if fixed:
         raise ValueError(f"symbolic = {fixed} is not allowed: the full-load anchors "

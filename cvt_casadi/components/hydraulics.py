@@ -61,7 +61,15 @@ def pressure_command_limits(params: HydraulicsParams) -> tuple[Any, Any]:
 
 
 def saturated_command(command: Any, p: HydraulicsParams) -> Any:
-    """Pressure command smoothly saturated to :func:`pressure_command_limits` [Pa]."""
+    """Pressure command smoothly saturated to :func:`pressure_command_limits` [Pa].
+
+    Parameters
+    ----------
+    command : float, array or casadi expression
+        Pressure command [Pa]; any value.
+    p : HydraulicsParams
+        Hydraulic actuation parameters.
+    """
     low, high = pressure_command_limits(p)
     return smooth_clamp(command, low, high, p.pressure_width)
 
@@ -108,7 +116,21 @@ def clamping_force(pressure: Any, area: Any, centrifugal_coefficient: Any, speed
 def pressure_for_force(force: Any, area: Any, centrifugal_coefficient: Any, speed: Any,
                        spring_force: Any = 0.0) -> Any:
     """Cylinder pressure that gives the clamping force ``force``: inverse of
-    :func:`clamping_force`, ``p = (F - c w^2 - F_spring) / A`` [Pa] (not saturated)."""
+    :func:`clamping_force`, ``p = (F - c w^2 - F_spring) / A`` [Pa] (not saturated).
+
+    Parameters
+    ----------
+    force : float, array or casadi expression
+        Clamping force wanted [N].
+    area : float, array or casadi expression
+        Piston area [m^2].
+    centrifugal_coefficient : float, array or casadi expression
+        ``c`` [N s^2/rad^2] of the rotating oil.
+    speed : float, array or casadi expression
+        Pulley speed [rad/s].
+    spring_force : float, array or casadi expression
+        Return-spring force [N].
+    """
     return (force - centrifugal_coefficient * speed * speed - spring_force) / area
 
 
@@ -117,32 +139,77 @@ def line_pressure(primary_pressure: Any, secondary_pressure: Any, p: HydraulicsP
 
     The smooth maximum ``0.5 (p_p + p_s + sqrt((p_p - p_s)^2 + w^2))`` is never below the
     larger pressure; the result is smoothly clamped to ``[0, max_pressure]``.
+
+    Parameters
+    ----------
+    primary_pressure, secondary_pressure : float, array or casadi expression
+        Primary and secondary cylinder pressure [Pa].
+    p : HydraulicsParams
+        Hydraulic actuation parameters.
     """
     larger = smooth_max(primary_pressure, secondary_pressure, p.pressure_width)
     return smooth_clamp(larger + p.line_pressure_margin, 0.0, p.max_pressure, p.pressure_width)
 
 
 def pump_flow(engine_speed: Any, p: HydraulicsParams) -> Any:
-    """Delivered pump flow ``Q = eta_v V w_e`` [m^3/s]."""
+    """Delivered pump flow ``Q = eta_v V w_e`` [m^3/s].
+
+    Parameters
+    ----------
+    engine_speed : float, array or casadi expression
+        Engine (pump shaft) speed [rad/s].
+    p : HydraulicsParams
+        Hydraulic actuation parameters.
+    """
     return p.pump_volumetric_efficiency * p.pump_displacement * engine_speed
 
 
 def pump_torque(line_pressure: Any, engine_speed: Any, p: HydraulicsParams) -> Any:
     """Pump torque drawn from the engine ``T = V p_line / eta_m + T_drag tanh(w_e / w_0)``
-    [N m] (``w_0 = pump_speed_width``)."""
+    [N m] (``w_0 = pump_speed_width``).
+
+    Parameters
+    ----------
+    line_pressure : float, array or casadi expression
+        Line pressure [Pa].
+    engine_speed : float, array or casadi expression
+        Engine (pump shaft) speed [rad/s].
+    p : HydraulicsParams
+        Hydraulic actuation parameters.
+    """
     m = backend(line_pressure, engine_speed)
     return (p.pump_displacement * line_pressure / p.pump_mechanical_efficiency
             + p.pump_drag_torque * m.tanh(engine_speed / p.pump_speed_width))
 
 
 def pump_power(line_pressure: Any, engine_speed: Any, p: HydraulicsParams) -> Any:
-    """Mechanical pump power taken from the engine ``T w_e`` [W]."""
+    """Mechanical pump power taken from the engine ``T w_e`` [W].
+
+    Parameters
+    ----------
+    line_pressure : float, array or casadi expression
+        Line pressure [Pa].
+    engine_speed : float, array or casadi expression
+        Engine (pump shaft) speed [rad/s].
+    p : HydraulicsParams
+        Hydraulic actuation parameters.
+    """
     return pump_torque(line_pressure, engine_speed, p) * engine_speed
 
 
 def pump_hydraulic_power(line_pressure: Any, engine_speed: Any, p: HydraulicsParams) -> Any:
     """Hydraulic power delivered at line pressure ``p_line Q`` [W]; ``<= pump_power`` for
-    ``w_e >= 0`` (efficiency ``eta_v eta_m`` without drag)."""
+    ``w_e >= 0`` (efficiency ``eta_v eta_m`` without drag).
+
+    Parameters
+    ----------
+    line_pressure : float, array or casadi expression
+        Line pressure [Pa].
+    engine_speed : float, array or casadi expression
+        Engine (pump shaft) speed [rad/s].
+    p : HydraulicsParams
+        Hydraulic actuation parameters.
+    """
     return line_pressure * pump_flow(engine_speed, p)
 
 
@@ -157,6 +224,21 @@ def add_hydraulics(asm: Assembly, p: Any, *, primary: str = "primary_speed",
     clamping forces ``primary_force``/``secondary_force`` [N] (centrifugal terms at the
     speeds of shafts ``primary``/``secondary``), the line pressure and the pump torque and
     power, and puts the pump torque on shaft ``pump``.
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the hydraulics are added to.
+    p : HydraulicsParams or parameter view
+        Hydraulic parameters, numeric or a parameter view with symbolic fields.
+    primary, secondary : str
+        Names of the pulley shafts (speed signals) for the centrifugal pressure.
+    pump : str
+        Name of the shaft that drives the pump.
+    initial_pressures : tuple of float
+        Start values of the primary and secondary cylinder pressure [Pa, Pa].
+    default_command : float
+        Default value of both pressure-command inputs [Pa].
     """
     numeric = numeric_parameters(p)
     for label, value in zip(("primary", "secondary"), initial_pressures, strict=True):

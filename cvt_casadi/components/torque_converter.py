@@ -53,6 +53,13 @@ def smooth_ramp(x: Any, width: Any) -> Any:
     The integral of :func:`~cvt_casadi._math.smooth_step` (same ``width``); exceeds
     ``max(x, 0)`` by at most ``width ln(2) / 2`` (at ``x = 0``) and approaches it
     exponentially.  Overflow-free for any ``x``.
+
+    Parameters
+    ----------
+    x : float, array or casadi expression
+        Argument, in the unit of ``width`` [SI].
+    width : float or casadi expression
+        Smoothing width [SI], ``> 0``.
     """
     m = backend(x, width)
     y = 2.0 * x / width
@@ -91,6 +98,13 @@ def torque_ratio(speed_ratio: Any, params: TorqueConverterParams) -> Any:
     ``TR(0) = stall_torque_ratio``, falling almost linearly to 1 at the coupling point
     ``coupling_speed_ratio`` (kink rounded over ``coupling_width``), exactly 1 at ``SR = 1``
     and 1 (to within about ``1e-4``) in overrun.  ``TR >= 1`` for ``SR <= 1``.
+
+    Parameters
+    ----------
+    speed_ratio : float, array or casadi expression
+        Speed ratio ``SR = w_t / w_i`` [-].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
     """
     return _torque_ratio_of_slip(_slip_of_speed_ratio(speed_ratio), params)
 
@@ -102,6 +116,13 @@ def capacity_factor(speed_ratio: Any, params: TorqueConverterParams) -> Any:
     at ``SR = 1`` (no torque).  In overrun (``SR > 1``) the impeller torque is negative and
     ``K`` is taken of its magnitude; ``w_t / sqrt(|T_i|)`` tends to
     ``overrun_capacity_factor`` as ``SR -> inf`` (impeller at rest).
+
+    Parameters
+    ----------
+    speed_ratio : float, array or casadi expression
+        Speed ratio ``SR = w_t / w_i`` [-].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
     """
     m = backend(speed_ratio)
     coefficient = _capacity_coefficient(_slip_of_speed_ratio(speed_ratio), params)
@@ -113,6 +134,15 @@ def speed_ratio(impeller_speed: Any, turbine_speed: Any, params: TorqueConverter
 
     ``SR = w_t w_i / (w_i^2 + w_0^2)``, ``w_0 = speed_width``: equal to ``w_t / w_i`` within
     ``(w_0 / w_i)^2`` relative, and 0 (not infinite) with the impeller at rest.
+
+    Parameters
+    ----------
+    impeller_speed : float, array or casadi expression
+        Impeller (engine side) speed ``w_i`` [rad/s].
+    turbine_speed : float, array or casadi expression
+        Turbine (transmission side) speed ``w_t`` [rad/s].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
     """
     return (turbine_speed * impeller_speed
             / (impeller_speed * impeller_speed + params.speed_width**2))
@@ -120,7 +150,17 @@ def speed_ratio(impeller_speed: Any, turbine_speed: Any, params: TorqueConverter
 
 def reference_speed(impeller_speed: Any, turbine_speed: Any,
                     params: TorqueConverterParams) -> Any:
-    """Smooth ``max(|w_i|, |w_t|)`` [rad/s]; at least ``speed_width``."""
+    """Smooth ``max(|w_i|, |w_t|)`` [rad/s]; at least ``speed_width``.
+
+    Parameters
+    ----------
+    impeller_speed : float, array or casadi expression
+        Impeller (engine side) speed ``w_i`` [rad/s].
+    turbine_speed : float, array or casadi expression
+        Turbine (transmission side) speed ``w_t`` [rad/s].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
+    """
     width = params.speed_width
     a, b = smooth_abs(impeller_speed, width), smooth_abs(turbine_speed, width)
     return smooth_max(a, b, width)
@@ -131,6 +171,15 @@ def converter_slip(impeller_speed: Any, turbine_speed: Any,
     """Converter slip ``s = (w_i - w_t) / max(|w_i|, |w_t|)`` [-] (smoothed), ``|s| <= 2``.
 
     ``1 - SR`` in drive, ``1/SR - 1`` in overrun; 0 at ``SR = 1``, 1 at stall.
+
+    Parameters
+    ----------
+    impeller_speed : float, array or casadi expression
+        Impeller (engine side) speed ``w_i`` [rad/s].
+    turbine_speed : float, array or casadi expression
+        Turbine (transmission side) speed ``w_t`` [rad/s].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
     """
     return (impeller_speed - turbine_speed) / reference_speed(impeller_speed, turbine_speed,
                                                               params)
@@ -144,6 +193,15 @@ def converter_torques(impeller_speed: Any, turbine_speed: Any,
     the turbine (positive in drive).  ``T_i = w_ref^2 phi(s)`` (``= w_i^2 / K(SR)^2`` in
     drive), ``T_t = TR(s) T_i``; both are zero at ``SR = 1`` and negative in overrun (engine
     braking).  Smooth and bounded for all speeds, the impeller at rest or reversed included.
+
+    Parameters
+    ----------
+    impeller_speed : float, array or casadi expression
+        Impeller (engine side) speed ``w_i`` [rad/s].
+    turbine_speed : float, array or casadi expression
+        Turbine (transmission side) speed ``w_t`` [rad/s].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
     """
     ref = reference_speed(impeller_speed, turbine_speed, params)
     slip = (impeller_speed - turbine_speed) / ref
@@ -159,6 +217,15 @@ def lockup_torque(command: Any, slip_speed: Any, params: TorqueConverterParams) 
     pressure), ``slip_speed = w_i - w_t`` [rad/s], ``width = lockup_slip_width``.  Odd in the
     slip, bounded by ``u T_lu,max``; a locked clutch keeps a residual slip of
     ``width * atanh(T / (u T_lu,max))``.
+
+    Parameters
+    ----------
+    command : float, array or casadi expression
+        Lock-up command ``u`` [-], in ``[0, 1]`` (fraction of the apply pressure).
+    slip_speed : float, array or casadi expression
+        Slip speed ``w_i - w_t`` [rad/s].
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
     """
     m = backend(command, slip_speed)
     return (command * params.lockup_capacity
@@ -188,7 +255,13 @@ def check_curves(params: TorqueConverterParams) -> None:
 
 
 def coupling_capacity_factor(params: TorqueConverterParams) -> float:
-    """Capacity factor at the coupling point ``K(SR_c)`` [rad/s/(N m)^0.5]."""
+    """Capacity factor at the coupling point ``K(SR_c)`` [rad/s/(N m)^0.5].
+
+    Parameters
+    ----------
+    params : TorqueConverterParams
+        Torque-converter and lock-up clutch parameters.
+    """
     return float(capacity_factor(params.coupling_speed_ratio, params))
 
 
@@ -199,6 +272,17 @@ def add_torque_converter(asm: Assembly, p: Any, *, impeller: str = "impeller_spe
     Declares the input ``lockup_command`` [-] in ``[0, 1]``; puts ``-(T_i + T_lu)`` on the
     impeller shaft, ``T_t + T_lu`` on the turbine shaft and the impeller and turbine
     inertias on them (seed 004 eqs. 2-4); publishes speed ratio, torques and losses.
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the converter is added to.
+    p : TorqueConverterParams or parameter view
+        Converter parameters, numeric or a parameter view with symbolic fields.
+    impeller : str
+        Name of the impeller shaft (speed signal).
+    turbine : str
+        Name of the turbine shaft.
     """
     check_curves(numeric_parameters(p))
     w_i, w_t = asm.speed(impeller), asm.speed(turbine)

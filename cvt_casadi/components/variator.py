@@ -71,6 +71,13 @@ def traction_peak(ratio: Any, params: VariatorParams) -> tuple[Any, Any]:
 
     Quadratic interpolation in ``ln(ratio)`` through the three anchors of
     ``params.traction_anchor_ratios`` (seed 001 Fig. 12: low, medium, overdrive).
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : VariatorParams
+        Variator parameters.
     """
     peak = _quadratic_in_log_ratio(ratio, params.traction_anchor_ratios, params.traction_peaks)
     slip = _quadratic_in_log_ratio(ratio, params.traction_anchor_ratios,
@@ -84,6 +91,15 @@ def traction_coefficient(slip: Any, ratio: Any, params: VariatorParams) -> Any:
     Magic formula ``D sin(C atan(B nu))`` with ``D`` the peak, ``C = traction_shape`` and
     ``B = tan(pi / (2 C)) / nu_peak`` so the maximum ``D`` lies at ``nu_peak``.  Odd in
     ``nu``; tends to ``D sin(C pi / 2)`` in macro-slip.
+
+    Parameters
+    ----------
+    slip : float, array or casadi expression
+        Variator slip ``nu`` [-].
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : VariatorParams
+        Variator parameters.
     """
     shape = params.traction_shape
     m = backend(slip, ratio, shape)
@@ -102,6 +118,17 @@ def micro_slip(traction: Any, ratio: Any, params: VariatorParams,
     beyond the peak, where the rising branch ends (there it returns about the peak slip and no
     longer inverts the curve: a caller must keep ``|lambda| < D``, e.g. by a traction
     margin); inside it is the exact inverse.
+
+    Parameters
+    ----------
+    traction : float, array or casadi expression
+        Traction coefficient ``lambda`` [-].
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : VariatorParams
+        Variator parameters.
+    usage_limit : float
+        Largest ``|lambda| / D`` inverted [-], below 1.
     """
     shape = params.traction_shape
     m = backend(traction, ratio, shape)
@@ -117,6 +144,17 @@ def belt_torque(traction: Any, secondary_force: Any, primary_radius: Any,
 
     Seed 001 eq. 33 solved for ``T_p``; ``traction`` is ``lambda`` [-], ``secondary_force``
     ``F_s`` [N], ``primary_radius`` ``R_p`` [m].
+
+    Parameters
+    ----------
+    traction : float, array or casadi expression
+        Traction coefficient ``lambda`` [-].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    params : VariatorParams
+        Variator parameters.
     """
     m = backend(traction, secondary_force, primary_radius)
     return 2.0 * traction * secondary_force * primary_radius / m.cos(params.sheave_half_angle)
@@ -136,6 +174,15 @@ def torque_capacity(force: Any, primary_radius: Any, params: VariatorParams) -> 
     ``T_j <= dS_max,j R_j``; referred to the primary shaft (divide the secondary torque by
     ``i = R_s / R_p``) both capacities read ``dS_max,j R_p``.  With ``force = F_s`` it is
     the secondary (DESIGN.md) capacity.
+
+    Parameters
+    ----------
+    force : float, array or casadi expression
+        Clamping force of the pulley [N].
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    params : VariatorParams
+        Variator parameters.
     """
     return belt_torque(params.friction_coefficient, force, primary_radius, params)
 
@@ -146,6 +193,15 @@ def binding_force(primary_force: Any, secondary_force: Any, params: VariatorPara
     ``0.5 (F_p + F_s - sqrt((F_p - F_s)^2 + w^2))`` with ``w = capacity_force_width``: never
     above either force, ``w / 2`` below both when they are equal and within
     ``w^2 / (4 |F_p - F_s|)`` of the smaller one otherwise.
+
+    Parameters
+    ----------
+    primary_force : float, array or casadi expression
+        Primary clamping force ``F_p`` [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    params : VariatorParams
+        Variator parameters.
     """
     return -smooth_max(-primary_force, -secondary_force, params.capacity_force_width)
 
@@ -166,6 +222,17 @@ def torque_ratios(traction: Any, primary_force: Any, secondary_force: Any,
     ``tau = lambda F_s / (mu min(F_p, F_s))`` (smooth minimum :func:`binding_force`); the
     denominators are kept positive over ``force_floor`` so the ratios stay finite at zero
     force.
+
+    Parameters
+    ----------
+    traction : float, array or casadi expression
+        Traction coefficient ``lambda`` [-].
+    primary_force : float, array or casadi expression
+        Primary clamping force ``F_p`` [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    params : VariatorParams
+        Variator parameters.
     """
     mu = params.friction_coefficient
     tau_s = traction / mu
@@ -212,6 +279,27 @@ def loss_torques(ratio: Any, primary_force: Any, secondary_force: Any, primary_t
 
     ``zeta``, ``k_i``, ``c_T``, ``c_v`` are the fields ``loss_friction_coefficient``,
     ``loss_ratio_sensitivity``, ``loss_torque_fraction``, ``loss_drag_coefficient``.
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    primary_force : float, array or casadi expression
+        Primary clamping force ``F_p`` [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    primary_torque : float, array or casadi expression
+        Belt torque on the primary ``T_p`` [N m].
+    primary_speed : float, array or casadi expression
+        Primary pulley speed ``w_p`` [rad/s].
+    secondary_speed : float, array or casadi expression
+        Secondary pulley speed ``w_s`` [rad/s].
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    secondary_radius : float, array or casadi expression
+        Secondary running radius ``R_s`` [m].
+    params : VariatorParams
+        Variator parameters.
     """
     m = backend(ratio, primary_force, secondary_force, primary_torque)
     log_i = m.log(ratio)
@@ -233,6 +321,19 @@ def clamping_force_for_torque(torque: Any, primary_radius: Any, safety_factor: f
     ``F_s = S_f |T_p| cos(beta) / (2 mu R_p)`` (DESIGN.md section 4; seed 004 section 3.5.2:
     clamping from engine torque and ratio).  ``|T_p|`` is smoothed with ``torque_width``
     [N m] so the law is differentiable.
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Primary torque to be held [N m].
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    safety_factor : float
+        Safety factor ``S_f`` [-].
+    params : VariatorParams
+        Variator parameters.
+    torque_width : float
+        Smoothing width of ``|T_p|`` [N m].
     """
     m = backend(torque, primary_radius)
     return (safety_factor * smooth_abs(torque, torque_width) * m.cos(params.sheave_half_angle)
@@ -273,6 +374,15 @@ def thrust_ratio(ratio: Any, torque_ratio: Any, params: VariatorParams) -> Any:
     it rises in low (``i > 1``) and falls in overdrive (the CMM table instead rises with
     load at every ratio and is not 1 without load off ``i = 1``); reversing the torque
     inverts it, ``kappa(i, -tau) = 1 / kappa(i, tau)`` (driver and driven swap roles).
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    torque_ratio : float, array or casadi expression
+        Torque ratio ``tau`` (secondary, ``lambda / mu``) [-].
+    params : VariatorParams
+        Variator parameters.
     """
     m = backend(ratio, torque_ratio)
     if params.shift_law in CMM_LAWS:
@@ -281,7 +391,19 @@ def thrust_ratio(ratio: Any, torque_ratio: Any, params: VariatorParams) -> Any:
 
 
 def slip(primary_speed: Any, secondary_speed: Any, ratio: Any, params: VariatorParams) -> Any:
-    """Variator slip ``nu = (w_p - i w_s) / |w_p|`` [-], with ``|w_p|`` smoothed."""
+    """Variator slip ``nu = (w_p - i w_s) / |w_p|`` [-], with ``|w_p|`` smoothed.
+
+    Parameters
+    ----------
+    primary_speed : float, array or casadi expression
+        Primary pulley speed ``w_p`` [rad/s].
+    secondary_speed : float, array or casadi expression
+        Secondary pulley speed ``w_s`` [rad/s].
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : VariatorParams
+        Variator parameters.
+    """
     return (primary_speed - ratio * secondary_speed) / smooth_abs(primary_speed,
                                                                   params.slip_speed_width)
 
@@ -312,6 +434,21 @@ def shift_law(ratio: Any, primary_force: Any, secondary_force: Any, torque_ratio
     ``creep_shift_gain`` and the fit.  More primary force than the
     equilibrium value ``kappa F_s`` upshifts (the ratio falls).  With the default
     ``speed = 1`` it is the rate per unit primary speed [1/rad].
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    primary_force : float, array or casadi expression
+        Primary clamping force ``F_p`` [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    torque_ratio : float, array or casadi expression
+        Torque ratio ``tau`` (secondary, ``lambda / mu``) [-].
+    params : VariatorParams
+        Variator parameters.
+    speed : float, array or casadi expression
+        Primary speed, smoothed ``|w_p|`` [rad/s] (default 1: the rate per unit speed).
     """
     m = backend(ratio, primary_force, secondary_force)
     if params.shift_law in CMM_LAWS:  # one table call gives kappa and the creep gain
@@ -332,6 +469,21 @@ def shift_rate(ratio: Any, primary_speed: Any, primary_force: Any, secondary_for
     """Rate of change of the geometric ratio ``di/dt`` [1/s], end stops included.
 
     :func:`shift_law` at ``|w_p|`` (smoothed), scaled by the end stops.
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    primary_speed : float, array or casadi expression
+        Primary pulley speed ``w_p`` [rad/s].
+    primary_force : float, array or casadi expression
+        Primary clamping force ``F_p`` [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    torque_ratio : float, array or casadi expression
+        Torque ratio ``tau`` (secondary, ``lambda / mu``) [-].
+    params : VariatorParams
+        Variator parameters.
     """
     speed = smooth_abs(primary_speed, params.slip_speed_width)
     free = shift_law(ratio, primary_force, secondary_force, torque_ratio, params, speed)
@@ -343,6 +495,15 @@ def add_ratio_state(asm: Assembly, p: Any, initial_ratio: float = 1.0) -> Any:
 
     The admissible range is the geometric one widened by the reach of the smooth end stops (a
     state may pass a stop by a few ``ratio_stop_width`` before the stop drives it back).
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the variator is added to.
+    p : VariatorParams or parameter view
+        Variator parameters, numeric or a parameter view with symbolic fields.
+    initial_ratio : float
+        Start value of the ratio state [-].
     """
     numeric = numeric_parameters(p)
     i_min, i_max = numeric.ratio_limits
@@ -358,6 +519,15 @@ def traction_usage(traction: Any, ratio: Any, params: VariatorParams) -> Any:
 
     Below 1 the belt works on the rising (micro-slip) branch of the traction curve; 1 is the
     peak, beyond which macro-slip runs away.  ``|lambda|`` is smoothed over 1e-4.
+
+    Parameters
+    ----------
+    traction : float, array or casadi expression
+        Traction coefficient ``lambda`` [-].
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : VariatorParams
+        Variator parameters.
     """
     return smooth_abs(traction, 1e-4) / traction_peak(ratio, params)[0]
 
@@ -367,6 +537,15 @@ def slip_margin(slip_value: Any, ratio: Any, params: VariatorParams) -> Any:
 
     Positive on the micro-slip branch, zero at the peak, negative in macro-slip (where the
     traction coefficient alone, on its plateau, would not tell).  ``|nu|`` smoothed over 1e-5.
+
+    Parameters
+    ----------
+    slip_value : float, array or casadi expression
+        Variator slip ``nu`` [-].
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : VariatorParams
+        Variator parameters.
     """
     return 1.0 - smooth_abs(slip_value, 1e-5) / traction_peak(ratio, params)[1]
 
@@ -420,6 +599,17 @@ def add_variator(asm: Assembly, p: Any, *, primary: str = "primary_speed",
     ``variator_slip_loss + variator_torque_loss``.  ``p`` is a
     :class:`~cvt_casadi.parameters.VariatorParams` or a parameter view of one (symbolic
     fields).
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the variator is added to.
+    p : VariatorParams or parameter view
+        Variator parameters, numeric or a parameter view with symbolic fields.
+    primary, secondary : str
+        Names of the primary and secondary shafts (speed signals).
+    initial_ratio : float
+        Start value of the ratio state [-].
     """
     ratio = add_ratio_state(asm, p, initial_ratio)
     w_p, w_s = asm.speed(primary), asm.speed(secondary)
@@ -465,6 +655,31 @@ def quasi_static_belt_torque(input_torque: Any, ratio: Any, secondary_speed: Any
     state lagging ``di/dt`` (a singular perturbation of the implicit loop; the lag is its
     ``shift_rate_lag``).  The loss's ``c_T |T_p|`` term is taken at ``T_in`` (``c_T`` about 1 %).
 
+    Parameters
+    ----------
+    input_torque : float, array or casadi expression
+        Torque the launch device delivers to the primary shaft ``T_in`` [N m].
+    ratio : float, array or casadi expression
+        Geometric ratio ``i = R_s / R_p`` [-].
+    secondary_speed : float, array or casadi expression
+        Secondary pulley speed ``w_s`` [rad/s].
+    secondary_acceleration : float, array or casadi expression
+        Secondary acceleration ``dw_s/dt`` [rad/s^2].
+    primary_force : float, array or casadi expression
+        Primary clamping force ``F_p`` [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force ``F_s`` [N].
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    secondary_radius : float, array or casadi expression
+        Secondary running radius ``R_s`` [m].
+    upstream_inertia : float, array or casadi expression
+        Inertia turning with the primary ``J_up`` [kg m^2].
+    params : VariatorParams
+        Variator parameters.
+    inertia_shift_rate : float, array or casadi expression
+        Shift rate ``r`` the inertia torque follows [1/s].
+
     Returns
     -------
     tuple
@@ -504,6 +719,23 @@ def add_quasi_static_variator(asm: Assembly, p: Any, *, input_torque: Any,
     state ``inertia_shift_rate`` [1/s] follows the shift rate with the time constant
     ``shift_rate_lag`` [s]: ``d r / dt = (di/dt - r) / shift_rate_lag`` (see
     :func:`quasi_static_belt_torque` for why the inertia torque cannot take ``di/dt`` itself).
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the variator is added to.
+    p : VariatorParams or parameter view
+        Variator parameters, numeric or a parameter view with symbolic fields.
+    input_torque : float or casadi expression
+        Torque the launch device delivers to the primary shaft [N m].
+    upstream_inertia : float or casadi expression
+        Inertia turning with the primary (pulley, turbine, coupled engine) [kg m^2].
+    secondary_acceleration : float or casadi expression
+        Secondary acceleration ``dw_s/dt`` [rad/s^2].
+    shift_rate_lag : float or casadi expression
+        Time constant of the state ``inertia_shift_rate`` [s].
+    primary, secondary : str
+        Names of the primary and secondary shafts (speed signals).
     """
     ratio = asm["ratio"]
     w_p, w_s = asm.speed(primary), asm.speed(secondary)
