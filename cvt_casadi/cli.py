@@ -49,7 +49,15 @@ EXPORT_MODELS = ("variator_bench", "powertrain", "closed_loop")
 
 
 class CliError(Exception):
-    """An error the CLI reports as one line on stderr and an exit code."""
+    """An error the CLI reports as one line on stderr and an exit code.
+
+    Parameters
+    ----------
+    message : str
+        The one-line error message.
+    code : int
+        Exit code of the process.
+    """
 
     def __init__(self, message: str, code: int = EXIT_USAGE):
         super().__init__(message)
@@ -530,7 +538,13 @@ def _failed(err: Any, partial_csv: Path) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``cvt-casadi`` console script."""
+    """Entry point of the ``cvt-casadi`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Command-line arguments without the program name (default ``sys.argv[1:]``).
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -224,6 +224,11 @@ def casadi_flags(c_file: str | os.PathLike) -> list[str]:
     and links ``libipopt``: both ship with the casadi package (``casadi/include``,
     ``casadi/libipopt.so``), which these flags point to (with an rpath, so the library loads
     without ``LD_LIBRARY_PATH``).
+
+    Parameters
+    ----------
+    c_file : path
+        A C file from :func:`generate_c`.
     """
     source = pathlib.Path(c_file).read_text(errors="replace")
     if _IPOPT_HEADER not in source:
@@ -249,7 +254,7 @@ def compile_shared(c_file: str | os.PathLike, *, compiler: str = "cc",
         step).  Large generated files (an NMPC step: megabytes of straight-line code) compile
         much faster with ``-O0`` / ``-O1`` than with ``-O2``.
     timeout : float
-        Seconds before the compiler is stopped (an error).
+        Seconds before the compiler is stopped [s] (an error).
 
     Returns
     -------
@@ -286,6 +291,13 @@ def compile_shared(c_file: str | os.PathLike, *, compiler: str = "cc",
 
 def load_external(name: str, so_path: str | os.PathLike) -> cs.Function:
     """Load Function ``name`` from a shared library of :func:`compile_shared`.
+
+    Parameters
+    ----------
+    name : str
+        Name of the Function in the library.
+    so_path : path
+        Shared library from :func:`compile_shared`.
 
     Returns
     -------

@@ -99,7 +99,7 @@ class Discretization:
     scheme : {"radau", "legendre"}
         Collocation points.
     rtol, atol : float
-        Tolerances in (0, 1): SUNDIALS relative / absolute tolerance on scaled states; for
+        Tolerances [-] in (0, 1): SUNDIALS relative / absolute tolerance on scaled states; for
         collocation the Newton stops when the scaled residual is below ``atol`` or the scaled
         Newton step below ``rtol``.
     """
@@ -212,7 +212,7 @@ def discretize(model: Model, dt: float, method: str = "rk4", *, substeps: int = 
     scheme : {"radau", "legendre"}
         Collocation points (``collocation`` only).
     rtol, atol : float
-        SUNDIALS tolerances on the scaled states; collocation: Newton step and residual
+        SUNDIALS tolerances on the scaled states [-]; collocation: Newton step and residual
         tolerances on the scaled states (see :class:`Discretization`).  Unused by rk4.
     name : str, optional
         Function name (default ``"<model.name>_<method>"``).

@@ -39,7 +39,7 @@ class OperatingPoint:
     y : dict of str to float
         Outputs at the point.
     residual : float
-        Largest scaled steady-state residual ``|dx/dt| / nominal``.
+        Largest scaled steady-state residual ``|dx/dt| / nominal`` [-].
     """
 
     x: dict[str, float]
@@ -130,7 +130,7 @@ def operating_point(model: Model, fix: Mapping[str, float], *,
     free_inputs : sequence of str, optional
         Inputs to solve for (default: every input not in ``fix``).
     tol : float
-        Tolerance on the scaled residuals, ``0 < tol <=`` :data:`MAX_TOL`.
+        Tolerance on the scaled residuals [-], ``0 < tol <=`` :data:`MAX_TOL`.
     max_iter : int
         Iteration limit of Ipopt (>= 1).
 
@@ -315,7 +315,7 @@ def linearize(model: Model, op: OperatingPoint, inputs: Sequence[str] | None = N
     dt : float, optional
         Sample time [s] for a zero-order-hold discretisation.
     steady_tol : float
-        Largest allowed scaled derivative ``|dx/dt| / nominal`` at ``op``.
+        Largest allowed scaled derivative ``|dx/dt| / nominal`` at ``op`` [-].
     name : str, optional
         System name (default: the model's).
 
@@ -378,8 +378,16 @@ def linearize_batch(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray | 
 
     Parameters
     ----------
-    x : array, shape (N, nx)
-        States; ``u`` (N, nu); ``p`` (N, np) or None (defaults); ``z`` (N, nz) or None.
+    model : Model
+        The model.
+    x : numpy.ndarray, shape (N, nx)
+        States [SI], one row per point, in model order.
+    u : numpy.ndarray, shape (N, nu)
+        Inputs [SI].
+    p : numpy.ndarray, shape (N, np), optional
+        Parameters [SI] (default: the model's values).
+    z : numpy.ndarray, shape (N, nz), optional
+        Algebraic variables [SI] (default: the model's guesses).
 
     Returns
     -------
@@ -458,7 +466,17 @@ def _check_finite_matrices(model: Model, mats: Mapping[str, np.ndarray], origin:
 
 def to_nlsys(model: Model, params: Mapping[str, float] | None = None,
              name: str | None = None) -> Any:
-    """The model as a ``control.NonlinearIOSystem`` with the same signal names (ODE models)."""
+    """The model as a ``control.NonlinearIOSystem`` with the same signal names (ODE models).
+
+    Parameters
+    ----------
+    model : Model
+        An ODE model.
+    params : mapping of str to float, optional
+        Parameter values by name (default: the model's values).
+    name : str, optional
+        Name of the system (default: the model's).
+    """
     import control
 
     if model.is_dae:

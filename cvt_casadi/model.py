@@ -54,11 +54,11 @@ class Signal:
     unit : str
         SI unit, ``"-"`` for dimensionless.
     nominal : float
-        Typical magnitude; used to scale integrator tolerances and NLPs.
+        Typical magnitude [SI]; used to scale integrator tolerances and NLPs.
     value : float or None
-        Start value (state), initial guess (algebraic), default (input) or value (parameter).
+        Start value [SI] (state), initial guess (algebraic), default (input) or value (parameter).
     bounds : tuple of float
-        Allowed interval: of inputs and parameters (checked before any solver runs), of
+        Allowed interval [SI]: of inputs and parameters (checked before any solver runs), of
         states (the physically admissible range: initial states are checked, optimisers use
         it as lbx/ubx), of outputs (documentation, optional path constraints).
     description : str
@@ -91,6 +91,20 @@ class Event:
     The event fires when ``indicator`` crosses zero from positive to negative (write it so it is
     positive before the event).  ``reset`` maps state names to expressions giving their values
     just after the event (other states are continuous); a ``terminal`` event ends the run.
+
+    Parameters
+    ----------
+    name : str
+        Event name (unique in the model).
+    indicator : casadi expression
+        Scalar expression [SI] (e.g. a signal minus its threshold); the event fires when it
+        crosses zero from positive to negative.
+    reset : mapping of str to casadi expression
+        New values of states just after the event, by state name.
+    terminal : bool
+        Stop the simulation at the event.
+    description : str
+        One-line meaning.
     """
 
     name: str
@@ -114,6 +128,13 @@ class ParameterView:
     Components read parameters as attributes (``params.friction_coefficient``); a view returns
     the CasADi parameter symbol for fields declared symbolic and the plain number otherwise, so
     one formula serves both fixed and optimisable parameters.
+
+    Parameters
+    ----------
+    params : Parameters
+        The numeric parameter set.
+    symbols : mapping of str to casadi symbol
+        The symbols of the fields declared symbolic, by field name.
     """
 
     def __init__(self, params: Any, symbols: Mapping[str, Any]):
@@ -136,7 +157,13 @@ class ParameterView:
 def numeric_parameters(params: Any) -> Any:
     """The numeric parameter set behind ``params`` (a parameter set or a
     :class:`ParameterView` of one): for values that must stay numbers (limits, start values,
-    curve shapes solved numerically)."""
+    curve shapes solved numerically).
+
+    Parameters
+    ----------
+    params : Parameters or ParameterView
+        A parameter set or a view of one.
+    """
     return params.numeric if isinstance(params, ParameterView) else params
 
 
@@ -379,6 +406,25 @@ class Model:
     """Immutable, checked, named symbolic DAE; see the module docstring.
 
     Do not construct directly: use :class:`ModelBuilder` or :func:`compose`.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+    signals : sequence of Signal
+        Every signal of the model (states, algebraic variables, inputs, parameters, outputs).
+    symbols : mapping of str to casadi symbol
+        The symbol of each state, algebraic variable, input and parameter, by name.
+    ode : mapping of str to casadi expression
+        Right-hand side of each state, by state name.
+    alg : mapping of str to casadi expression
+        Residual of each algebraic variable, by name.
+    outputs : mapping of str to casadi expression
+        Expression of each output, by name.
+    events : sequence of Event
+        Zero-crossing events.
     """
 
     def __init__(self, name: str, symbol_type: str, signals: Sequence[Signal],
@@ -734,7 +780,9 @@ def with_integrals(model: Model, integrals: Mapping[str, str], *, nominal: float
         variable of ``model``.  The new state's unit is the signal's unit times s, simplified
         by :data:`INTEGRAL_UNITS` (W -> J, kg/s -> kg, m/s -> m, ...), else ``"<unit> s"``.
     nominal : float
-        Nominal value of the new states (used for integrator scaling).
+        Nominal value of the new states [SI] (used for integrator scaling).
+    name : str, optional
+        Name of the new model (default: the model's).
 
     Returns
     -------

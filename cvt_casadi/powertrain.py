@@ -52,7 +52,7 @@ class Powertrain:
     initial_speed : float
         Vehicle speed at t = 0 [m/s] (0: standing with the engine at idle).
     initial_ratio : float, optional
-        Variator ratio at t = 0 (default: the lowest gear, ``i_max``).
+        Variator ratio at t = 0 [-] (default: the lowest gear, ``i_max``).
     symbolic : tuple of str
         Parameters kept as CasADi symbols, named ``"<set>.<field>"`` with a set of
         :data:`PARAMETER_SETS` (e.g. ``("vehicle.mass", "variator.friction_coefficient")``):
@@ -93,7 +93,15 @@ class Powertrain:
 def split_symbolic(symbolic: tuple[str, ...],
                    sets: tuple[str, ...] = PARAMETER_SETS) -> dict[str, list[str]]:
     """``("vehicle.mass", ...)`` -> ``{"vehicle": ["mass"], ...}`` over ``sets``, names checked
-    (the ``symbolic=`` argument of the Powertrain and of its sub-assemblies)."""
+    (the ``symbolic=`` argument of the Powertrain and of its sub-assemblies).
+
+    Parameters
+    ----------
+    symbolic : tuple of str
+        Dotted names ``"<set>.<field>"`` of the parameters to make symbolic.
+    sets : tuple of str
+        The parameter sets a name may start with.
+    """
     fields: dict[str, list[str]] = {name: [] for name in sets}
     for item in symbolic:
         set_name, _, field = str(item).partition(".")
@@ -150,6 +158,11 @@ def energy_balance_terms(launch: str) -> dict[str, list[str]]:
     ``source``: engine brake power; ``losses``: every dissipation and the work against the road
     (grade work included: it raises potential energy); ``stored``: the stored-energy rates not
     in ``kinetic_energy``.  ``engine_power - sum(losses) - sum(stored) = d(kinetic_energy)/dt``.
+
+    Parameters
+    ----------
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device of the powertrain.
     """
     launch_terms = (["converter_loss", "lockup_loss"] if launch == "torque_converter"
                     else ["clutch_loss", "damper_loss"])

@@ -36,7 +36,17 @@ def upstream_inertia(params: PassengerCar, launch: str = "torque_converter",
                      engaged: Any = 1.0) -> Any:
     """Inertia turning with the primary shaft [kg m^2]: primary pulley + turbine, plus
     ``engaged`` (0 open ... 1 locked; a number or an expression) times impeller + engine; with
-    the dry clutch pulley + ``engaged`` times (engine + disc)."""
+    the dry clutch pulley + ``engaged`` times (engine + disc).
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets.
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    engaged : float or casadi expression
+        Engagement of the launch device [-]: 0 open, 1 locked.
+    """
     c = params
     if launch == "torque_converter":
         base = c.variator.primary_inertia + c.torque_converter.turbine_inertia

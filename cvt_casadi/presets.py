@@ -38,7 +38,33 @@ from .units import RPM
 
 @dataclasses.dataclass(frozen=True)
 class PassengerCar(Parameters):
-    """Whole-vehicle parameter bundle of seed 004's light passenger car."""
+    """Whole-vehicle parameter bundle of seed 004's light passenger car.
+
+    Parameters
+    ----------
+    variator : VariatorParams
+        Control-oriented variator.
+    vehicle : VehicleParams
+        Vehicle body.
+    driveline : DrivelineParams
+        Final drive and wheel inertia.
+    engine : EngineParams
+        Engine.
+    torque_converter : TorqueConverterParams
+        Torque converter and lock-up clutch.
+    clutch : ClutchParams
+        Dry clutch with torsional damper (the alternative launch device).
+    hydraulics : HydraulicsParams
+        Hydraulic actuation.
+    tyre : TyreParams
+        Driven-axle tyre.
+    brakes : BrakeParams
+        Brakes.
+    road : RoadLoadParams
+        Numerical settings of the road loads.
+    driveline_loss : DrivelineLossParams
+        Numerical settings of the final-drive losses.
+    """
 
     variator: VariatorParams
     vehicle: VehicleParams
@@ -59,7 +85,15 @@ class PassengerCar(Parameters):
 
 @dataclasses.dataclass(frozen=True)
 class Bhate2009(Parameters):
-    """Transient belt-element variator and default run of seed 000."""
+    """Transient belt-element variator and default run of seed 000.
+
+    Parameters
+    ----------
+    variator : TransientVariatorParams
+        The transient belt-element variator of the thesis.
+    case : TransientCase
+        Initial conditions and loading of the thesis' run.
+    """
 
     variator: TransientVariatorParams
     case: TransientCase
@@ -73,6 +107,11 @@ def passenger_car_variator(**changes: float) -> VariatorParams:
     given.  **Assumption:** the belt length is the mean of the lengths implied by the two ends
     of the stated range, so that both ends are met within 0.5 %.  Every other value is an
     assumption, typical of a 1.5-2 L push-belt CVT (DESIGN.md section 4), marked below.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     a, rp_min, rs_min, i_lo, i_hi = 0.15, 0.03057, 0.03231, 0.442, 2.45
     length = 0.5 * (geometry.belt_length(rp_min, i_hi * rp_min, a)
@@ -132,6 +171,11 @@ def seed003_cmm(**changes: float) -> CMMParams:
     Delta = 1e-3 (eq. 2.8: "Delta ~ 1e-3"), theta* = 70 deg (section 3.8, "chosen on the hand
     of experimental data", range 60-80 deg).  The seed's sigma = 1.2 kg/m, omega = 2000 rpm
     and R = 0.054 m cancel in the thrust ratio (see :class:`CMMParams`).
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     values = dict(friction_coefficient=0.09, sheave_half_angle=math.radians(10.0),
                   deformation_amplitude=1e-3, band_friction_coefficient=0.05,
@@ -146,6 +190,11 @@ def passenger_car_cmm(**changes: float) -> CMMParams:
     **Assumption:** beta_0 and mu are the car variator's (11 deg, 0.09; themselves marked
     assumptions in :func:`passenger_car_variator`), so that the CMM torque ratio uses the
     same ``T_p,max``; Delta, mu_BS and theta* are seed 003's (:func:`seed003_cmm`).
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     car = passenger_car_variator()
     values = dict(friction_coefficient=car.friction_coefficient,
@@ -159,6 +208,11 @@ def passenger_car(**variator_changes: float) -> PassengerCar:
 
     Component sets come from their parameter modules (``passenger_car_engine`` etc.), each
     citing seed 004 where it gives a value and marking every other value as an assumption.
+
+    Parameters
+    ----------
+    variator_changes : float
+        Variator fields to override, by name, in the field's unit [SI].
     """
     return PassengerCar(
         variator=passenger_car_variator(**variator_changes),

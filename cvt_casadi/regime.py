@@ -67,6 +67,25 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
     :func:`~cvt_casadi.components.variator_transient.initial_state` for
     ``closure="tracked_element"``), as in the thesis.
 
+    Parameters
+    ----------
+    params : TransientVariatorParams
+        The transient variator.
+    case : TransientCase
+        Its initial conditions (the case's own loading is replaced where the function says so).
+    secondary_force : float
+        Constant driven axial force ``Fz2`` [N].
+    input_torque : float
+        Input torque ``T_in`` [N m].
+    load_torque : float
+        Load torque ``T_load`` [N m].
+    duration : float
+        Length of each run [s].
+    rtol : float
+        Relative integrator tolerance [-].
+    output_step : float
+        Spacing of the output grid [s].
+
     Returns
     -------
     dict
@@ -151,7 +170,7 @@ class OperatingRegime:
         Band of constant ``Fz2`` [N] that transmits torque, shape ``(n_in, n_load)``; NaN where
         no force in the search range does (or the point failed).
     transmits : numpy.ndarray of bool
-        Whether any force in the search range transmits torque.
+        Whether any force in the search range transmits torque [-].
     sweep : SweepResult
         Per-point records (scans, statuses, run counts) and failures.
     """
@@ -244,13 +263,13 @@ def operating_regime(params: TransientVariatorParams, case: TransientCase,
     n_scan : int
         Scan points before bisection (>= 2).
     rel_tol : float
-        Relative width to which each boundary is bisected.
-    rtol : float
-        Integrator tolerance of each run.
+        Relative width to which each boundary is bisected [-].
     executor : None, "serial", Executor or dask Client
         Where the points run (see :func:`cvt_casadi.sweep.sweep`).
     progress : bool, optional
         Progress bar on stderr.
+    rtol : float
+        Relative integrator tolerance [-].
     closure : {"belt", "tracked_element"}
         Transient model (see
         :func:`~cvt_casadi.components.variator_transient.transient_variator_model`).
@@ -296,6 +315,23 @@ def ratio_family(params: TransientVariatorParams, case: TransientCase, *,
     Give exactly one of ``secondary_forces`` [N] (at the case's loading) or
     ``load_torques`` [N m] (at the case's ``Fz2`` and ``T_in``).  Returns one record per value
     (the run summary of :func:`run_constant_force` plus the swept value).
+
+    Parameters
+    ----------
+    params : TransientVariatorParams
+        The transient variator.
+    case : TransientCase
+        Its initial conditions (the case's own loading is replaced where the function says so).
+    secondary_forces : array_like, optional
+        Constant ``Fz2`` values [N] (at the case's loading; Fig. 29).
+    load_torques : array_like, optional
+        ``T_load`` values [N m] (at the case's ``Fz2`` and ``T_in``; Fig. 30).
+    duration : float
+        Length of each run [s].
+    rtol : float
+        Relative integrator tolerance [-].
+    executor : concurrent.futures.Executor or dask client, optional
+        Where the runs go (:func:`cvt_casadi.sweep.sweep`; default local processes).
     """
     if (secondary_forces is None) == (load_torques is None):
         raise ValueError("give exactly one of secondary_forces or load_torques")

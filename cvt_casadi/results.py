@@ -164,6 +164,11 @@ class SimResult:
 class SimulationError(RuntimeError):
     """An integrator failed; says when, where and why, and keeps the partial result.
 
+    Parameters
+    ----------
+    message : str
+        What happened.
+
     Attributes
     ----------
     time : float
@@ -195,11 +200,30 @@ class SimulationInterrupted(SimulationError):
 
     Raised by :func:`cvt_casadi.simulate.simulate` (and the Simulator) when a
     ``KeyboardInterrupt`` arrives between integrator calls; the CLI writes the partial result.
+
+    Parameters
+    ----------
+    message : str
+        What happened.
+    time : float
+        Time reached [s].
+    state : mapping of str to float
+        States (and algebraic variables) at ``time`` [SI].
+    solver_message : str
+        The solver's or the interrupt's message.
+    partial : SimResult or None
+        The result up to ``time``.
     """
 
 
 def solver_reason(message: str) -> str:
-    """The SUNDIALS flag (e.g. ``CV_TOO_MUCH_WORK``) or else the last line of ``message``."""
+    """The SUNDIALS flag (e.g. ``CV_TOO_MUCH_WORK``) or else the last line of ``message``.
+
+    Parameters
+    ----------
+    message : str
+        A solver's error message.
+    """
     reason = re.findall(r'returned "([A-Z_]+)"', message)
     lines = message.strip().splitlines()
     return reason[-1] if reason else (lines[-1] if lines else "")

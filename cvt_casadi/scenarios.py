@@ -50,6 +50,17 @@ def on_brake(variator: Model, brake_coefficient: float, hold_ratio: bool, *,
     With ``hold_ratio`` the primary force input is replaced by the equilibrium force
     ``kappa(i, tau) F_s`` (output ``equilibrium_primary_force``), so the ratio stays put.
     With ``symbolic`` the brake coefficient is the model parameter ``brake_coefficient``.
+
+    Parameters
+    ----------
+    variator : Model
+        A built variator model (:func:`cvt_casadi.components.variator.variator_model`).
+    brake_coefficient : float
+        Viscous brake coefficient ``c`` of ``T = c w_s`` [N m s/rad].
+    hold_ratio : bool
+        Replace the primary force input by the equilibrium force (the ratio stays put).
+    symbolic : bool
+        Make ``brake_coefficient`` a model parameter.
     """
     connections = {"load_torque": "load_torque_out", "load_speed": "secondary_speed"}
     if hold_ratio:
@@ -67,6 +78,21 @@ def variator_on_brake(params: VariatorParams, *, brake_coefficient: float,
 
     ``symbolic`` names model parameters: ``"brake_coefficient"`` and/or fields of
     ``VariatorParams`` (forwarded to :func:`variator_model`).
+
+    Parameters
+    ----------
+    params : VariatorParams
+        Variator parameters.
+    brake_coefficient : float
+        Viscous brake coefficient ``c`` of ``T = c w_s`` [N m s/rad].
+    hold_ratio : bool
+        Replace the primary force input by the equilibrium force (the ratio stays put).
+    initial_ratio : float
+        Start value of the ratio [-].
+    initial_speed : float
+        Start value of the primary speed [rad/s].
+    symbolic : tuple of str
+        Model parameters: ``"brake_coefficient"`` and/or fields of ``VariatorParams``.
     """
     own, fields = _split_symbolic(symbolic, ("brake_coefficient",))
     model = variator_model(params, initial_ratio=initial_ratio, initial_speed=initial_speed,
@@ -138,6 +164,25 @@ def clamping_force_step(params: VariatorParams, *, input_torque: float = 60.0,
     The brake is sized so the secondary runs at about 250 rad/s / ratio; the run starts from
     the no-slip speeds and settles before the step.  ``symbolic`` is forwarded to
     :func:`variator_on_brake` (the parameters keep their numeric values in this run).
+
+    Parameters
+    ----------
+    params : VariatorParams
+        Variator parameters.
+    input_torque : float
+        Constant input torque [N m].
+    force_before, force_after : float
+        Secondary clamping force before and after the step [N].
+    step_time : float
+        Time of the step [s].
+    duration : float
+        End time of the run [s].
+    ratio : float
+        Held ratio [-].
+    rtol : float
+        Relative integrator tolerance [-].
+    symbolic : tuple of str
+        Forwarded to :func:`variator_on_brake`.
     """
     speed = 250.0
     model = variator_on_brake(params, brake_coefficient=input_torque * ratio**2 / speed,

@@ -42,11 +42,11 @@ class SignalSpec:
     unit : str
         SI unit (``"-"`` for dimensionless).
     nominal : float
-        Typical magnitude (integrator and NLP scaling), > 0.
+        Typical magnitude [SI] (integrator and NLP scaling), > 0.
     description : str
         One-line meaning.
     bounds : tuple of float
-        Physically admissible interval (``(-inf, inf)`` if physics gives none).
+        Physically admissible interval [SI] (``(-inf, inf)`` if physics gives none).
     """
 
     name: str
@@ -307,6 +307,7 @@ def _build(rows) -> dict[str, SignalSpec]:
     return table
 
 
+#: the vocabulary: every signal name of the library's models -> its :class:`SignalSpec`
 VOCABULARY: Mapping[str, SignalSpec] = _build((*_TABLE, *_CONTROL, *_TRANSIENT))
 
 
@@ -334,12 +335,24 @@ def _derived(name: str) -> SignalSpec | None:
 
 def lookup(name: str) -> SignalSpec | None:
     """The vocabulary entry of ``name`` (also the derived ``measured_*``, ``*_request``
-    and ``*_energy`` names), or None."""
+    and ``*_energy`` names), or None.
+
+    Parameters
+    ----------
+    name : str
+        Signal name.
+    """
     return VOCABULARY.get(name) or _derived(name)
 
 
 def spec(name: str) -> SignalSpec:
-    """The vocabulary entry of ``name``; the error suggests close names."""
+    """The vocabulary entry of ``name``; the error suggests close names.
+
+    Parameters
+    ----------
+    name : str
+        Signal name.
+    """
     found = lookup(name)
     if found is None:
         close = difflib.get_close_matches(name, list(VOCABULARY), n=5)
@@ -350,10 +363,26 @@ def spec(name: str) -> SignalSpec:
 
 
 def model_builder(name: str, symbol_type: str = "SX") -> ModelBuilder:
-    """A :class:`~cvt_casadi.model.ModelBuilder` that declares signals from this vocabulary."""
+    """A :class:`~cvt_casadi.model.ModelBuilder` that declares signals from this vocabulary.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+    """
     return ModelBuilder(name, symbol_type, vocabulary=lookup)
 
 
 def assembly(name: str, symbol_type: str = "SX") -> Assembly:
-    """An :class:`~cvt_casadi.assembly.Assembly` that declares signals from this vocabulary."""
+    """An :class:`~cvt_casadi.assembly.Assembly` that declares signals from this vocabulary.
+
+    Parameters
+    ----------
+    name : str
+        Assembly (model) name.
+    symbol_type : {"SX", "MX"}
+        CasADi symbol class.
+    """
     return Assembly(name, symbol_type, vocabulary=lookup)

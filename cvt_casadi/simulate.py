@@ -78,13 +78,13 @@ def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
         Inputs not given keep their default value.  Values are checked against the input's
         bounds before the solver runs.
     x0 : mapping or sequence, optional
-        Initial states by name (others keep their start value), or a full vector.
+        Initial states by name [SI] (others keep their start value), or a full vector.
     z0 : mapping, optional
         Guesses for the algebraic variables (made consistent by a Newton solve).
     params : mapping, optional
         Parameter values by name (checked against their bounds).
     rtol, atol : float
-        Relative and absolute tolerance; ``atol`` applies to states scaled by their nominals.
+        Relative and absolute tolerance [-]; ``atol`` applies to states scaled by their nominals.
     solver : {"cvodes", "idas"}, optional
         Default: CVODES for ODE models, IDAS for DAEs.
     max_num_steps : int
@@ -123,6 +123,19 @@ def simulate(model: Model, t: Any, inputs: Mapping[str, Any] | None = None,
 def consistent_algebraics(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray,
                           guess: np.ndarray) -> np.ndarray:
     """Solve ``alg(x, z, u, p) = 0`` for ``z`` by Newton's method from ``guess``.
+
+    Parameters
+    ----------
+    model : Model
+        A DAE model.
+    x : numpy.ndarray
+        States [SI], in model order.
+    u : numpy.ndarray
+        Inputs [SI].
+    p : numpy.ndarray
+        Parameters [SI].
+    guess : numpy.ndarray
+        Initial guess of the algebraic variables [SI].
 
     Raises
     ------

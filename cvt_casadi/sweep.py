@@ -87,7 +87,7 @@ class PointResult:
     error : str or None
         ``"ExceptionType: message"`` if the point failed, else ``None``.
     wall_time : float
-        Seconds spent in the function for this point (measured where it ran); ``nan`` when the
+        Seconds spent in the function for this point [s] (measured where it ran); ``nan`` when the
         function never reported back (worker process died, result not transferable, point
         cancelled).
     traceback : str or None
@@ -113,6 +113,11 @@ class SweepInterrupted(KeyboardInterrupt):
 
     A subclass of ``KeyboardInterrupt``, so an uncaught interrupt still stops the program.
 
+    Parameters
+    ----------
+    message : str
+        What happened.
+
     Attributes
     ----------
     result : SweepResult
@@ -127,6 +132,11 @@ class SweepInterrupted(KeyboardInterrupt):
 
 class SweepError(RuntimeError):
     """Raised by :meth:`SweepResult.raise_on_failure` when some points failed.
+
+    Parameters
+    ----------
+    message : str
+        What happened.
 
     Attributes
     ----------

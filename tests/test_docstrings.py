@@ -29,20 +29,21 @@ A parameter is numeric if its annotation, split at the top-level ``|``, has a me
 :data:`NUMERIC_ANNOTATION` (``float``, ``int``, ``complex``, NumPy arrays, CasADi
 ``SX``/``MX``/``DM``, ``geometry.Value``, or a ``tuple``/``list``/``Sequence`` of ``float``
 or ``int``); ``bool`` is not numeric, nor is a mapping (its values are keyed by signal names,
-whose units are in :mod:`cvt_casadi.signals`), nor an integer alone (``int`` or
-``int | None``, documented ``int``): a count (grid points, Newton steps, horizon length) has
-no unit.  A parameter annotated ``Any`` or not at all
+whose units are in :mod:`cvt_casadi.signals`), nor integers alone (``int``, ``int | None``,
+``tuple[int, ...]``, or documented ``int``): a count (grid points, Newton steps, horizon
+length, polynomial degrees) has no unit.  A parameter annotated ``Any`` or not at all
 is numeric if an alternative of its documented type (split at ``,``, `` or `` and ``|``)
 matches :data:`NUMERIC_DOC_TYPE` (``float``, ``int``, ``array``, ``ndarray``, ``casadi
 expression``, ``SX``/``MX``, ``tuple of float`` ...).
 
 The entry of a numeric parameter (type line and description) contains a unit in square
 brackets: ``[-]`` for dimensionless values (ratios, fractions, counts), ``[SI]`` for a value
-in the SI unit of the signal or signals it refers to (e.g. a state vector in model order,
-units from :mod:`cvt_casadi.signals`), or a product/quotient of unit symbols from
-:data:`UNIT_SYMBOLS` (at least one; integer factors allowed) with optional integer exponents,
-e.g. ``[m]``, ``[N m]``, ``[rad/s]``, ``[kg m^2]``, ``[N s^2/rad^2]``, ``[1/s]``; several
-comma-separated units are allowed for a tuple (``[N m, rad/s]``).  A bracketed index or range
+in the SI unit of the quantity it refers to, i.e. of a signal of :mod:`cvt_casadi.signals`
+(e.g. a state vector in model order) or of a parameter field (``[SI/s]`` for a rate), or a
+product/quotient of unit symbols from :data:`UNIT_SYMBOLS` (at least one; integer factors
+allowed) with optional integer exponents, e.g. ``[m]``, ``[N m]``, ``[rad/s]``,
+``[kg m^2]``, ``[N s^2/rad^2]``, ``[1/s]``; several comma-separated units are allowed for a
+tuple (``[N m, rad/s]``).  A bracketed index or range
 (``[0]``, ``[0, 1]``, ``[k]``) is not a unit.  Parameters in :data:`NON_NUMERIC`
 (identifiers, seeds, worker counts, verbosity: numbers that are not quantities) are exempt
 from rule 2.
@@ -78,7 +79,7 @@ NUMERIC_DOC_TYPE = re.compile(
     r"|(tuple|sequence|list|array) of (float|int|numbers))", re.IGNORECASE)
 #: unit symbols allowed inside the brackets (SI, and the edge units rpm, km/h, bar, g/kWh ...)
 UNIT_SYMBOLS = frozenset(
-    "m mm cm km s ms min h kg g N kN Pa kPa MPa bar W kW J kJ kWh rad deg rpm K L V A Hz %"
+    "SI m mm cm km s ms min h kg g N kN Pa kPa MPa bar W kW J kJ kWh rad deg rpm K L V A Hz %"
     .split())
 #: parameters that are numbers but not quantities (exempt from rule 2)
 NON_NUMERIC = frozenset({"seed", "verbose", "max_workers", "workers", "print_level",
@@ -87,6 +88,7 @@ NON_NUMERIC = frozenset({"seed", "verbose", "max_workers", "workers", "print_lev
 REWRITTEN_ELSEWHERE = frozenset({"cvt_casadi.components.variator_transient",
                                  "cvt_casadi.parameters.transient"})
 
+_INT_ANNOTATION = re.compile(r"^(int|(tuple|list|Sequence)\[int(, ?(int|\.\.\.))*\])$")
 _SECTION_TITLES = ("Parameters", "Other Parameters", "Attributes")
 _UNIT_TOKEN = re.compile(r"^(?P<sym>[A-Za-z%]+|1|\d+)(\^-?\d+)?$")
 
@@ -173,8 +175,8 @@ def is_numeric(parameter: inspect.Parameter, entry: str) -> bool:
         return False
     members = [m for m in _annotation_members(parameter.annotation) if m != "None"]
     if members and members != ["Any"]:
-        return (any(NUMERIC_ANNOTATION.match(m) for m in members)
-                and members != ["int"])  # a count: no unit
+        counts = all(_INT_ANNOTATION.match(m) for m in members)  # counts: no unit
+        return not counts and any(NUMERIC_ANNOTATION.match(m) for m in members)
     type_text = entry.splitlines()[0].split(" : ", 1)[1] if " : " in entry else ""
     alternatives = [a.strip() for a in re.split(r",| or |\|", type_text)
                     if a.strip() and a.strip() not in ("optional", "None")]
@@ -187,7 +189,7 @@ def valid_unit(text: str) -> bool:
     """Whether ``text`` (inside brackets) is a unit by rule 2."""
     for unit in text.split(","):
         unit = unit.strip()
-        if unit in ("-", "SI"):
+        if unit == "-":
             continue
         tokens = [t for t in re.split(r"[\s/()*·]+", unit) if t]
         matches = [_UNIT_TOKEN.match(t) for t in tokens]
@@ -294,7 +296,7 @@ def test_checker_names_each_problem():
 
 @pytest.mark.parametrize(("text", "ok"), [
     ("m", True), ("N m", True), ("rad/s", True), ("kg m^2", True), ("N s^2/rad^2", True),
-    ("1/s", True), ("-", True), ("SI", True), ("N m, rad/s", True), ("m^-1", True),
+    ("1/s", True), ("-", True), ("SI", True), ("SI/s", True), ("N m, rad/s", True), ("m^-1", True),
     ("L/100 km", True), ("g/kWh", True),
     ("Nm", False), ("0", False), ("1", False), ("0, 1", False), ("name", False),
     ("float", False), ("k", False), ("", False),

@@ -24,7 +24,19 @@ from .engine import fuel_rate, full_load_torque
 
 
 class OperatingLine(NamedTuple):
-    """Optimal operating line: arrays of equal length, one point per power."""
+    """Optimal operating line: arrays of equal length, one point per power.
+
+    Parameters
+    ----------
+    power : numpy.ndarray
+        Brake power [W].
+    speed : numpy.ndarray
+        Minimum-fuel engine speed [rad/s].
+    torque : numpy.ndarray
+        Brake torque [N m].
+    fuel_rate : numpy.ndarray
+        Fuel mass flow [kg/s].
+    """
 
     power: np.ndarray  #: brake power [W]
     speed: np.ndarray  #: engine speed [rad/s]
@@ -121,6 +133,19 @@ class OperatingLineSpeed:
     power curve (``dP/dw = 0`` at rated speed); ``delta`` keeps its slope finite.  Twice
     continuously differentiable in ``(0, max_power)``; evaluates on floats, arrays and CasADi
     symbols alike.
+
+    Parameters
+    ----------
+    max_power : float
+        Power at ``x = 1`` [W].
+    stretch : float
+        ``delta`` of the stretched coordinate [-].
+    polynomial : tuple of float
+        Cubic coefficients ``c0 .. c3`` in ``s`` on the first interval [rad/s].
+    knots : tuple of float
+        Interior knots ``s_k`` [-].
+    jumps : tuple of float
+        Truncated-power coefficients ``d_k`` [rad/s].
     """
 
     max_power: float  #: power at x = 1 [W]
@@ -192,6 +217,21 @@ def ool_speed_function(params: EngineParams, *, n: int = 120, n_knots: int = 12,
     the speed inside the window where that power is reachable (``P / w <= T_full(w)``, idle
     or ``min_speed`` to ``max_speed``) with a margin ``tolerance`` [rad/s].  Powers outside
     ``[0, rated_power]`` are clamped.
+
+    Parameters
+    ----------
+    params : EngineParams
+        Engine parameters.
+    n : int
+        Number of powers the line is computed at.
+    n_knots : int
+        Number of uniform interior knots.
+    stretch : float
+        ``delta`` of the stretched power coordinate [-].
+    min_speed : float, optional
+        Lowest speed of the window [rad/s] (default: idle).
+    tolerance : float
+        Margin of the fitted speed inside the reachable window [rad/s].
     """
     if n_knots < 1:
         raise ValueError(f"n_knots = {n_knots!r} is out of range: must be >= 1")

@@ -100,7 +100,15 @@ MAX_FIXED_POINT_ITERATIONS = 200
 
 
 class CMMSolveError(RuntimeError):
-    """A pulley or variator solve of the CMM model failed; ``partial`` keeps what is known."""
+    """A pulley or variator solve of the CMM model failed; ``partial`` keeps what is known.
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    partial : dict, optional
+        What is known at the failure (e.g. the last iterate, the rows computed).
+    """
 
     def __init__(self, message: str, partial: dict[str, Any] | None = None) -> None:
         super().__init__(message)
@@ -109,7 +117,13 @@ class CMMSolveError(RuntimeError):
 
 # --------------------------------------------------------------------------- local laws
 def sattler_factor(sheave_half_angle: float) -> float:
-    """``a = (1 + cos^2 beta_0) / sin(2 beta_0)`` of eq. 2.11 [-]: ``d = a Delta``."""
+    """``a = (1 + cos^2 beta_0) / sin(2 beta_0)`` of eq. 2.11 [-]: ``d = a Delta``.
+
+    Parameters
+    ----------
+    sheave_half_angle : float
+        Undeformed sheave half-angle ``beta_0`` [rad].
+    """
     return (1.0 + math.cos(sheave_half_angle) ** 2) / math.sin(2.0 * sheave_half_angle)
 
 
@@ -148,17 +162,41 @@ def _laws(psi: Any, params: CMMParams) -> tuple[Any, Any, Any]:
 
 
 def friction_rate(psi: Any, params: CMMParams) -> Any:
-    """``d ln(kappa) / d theta`` of eq. 2.26 at sliding angle ``psi`` [rad] [-]."""
+    """``d ln(kappa) / d theta`` of eq. 2.26 at sliding angle ``psi`` [rad] [-].
+
+    Parameters
+    ----------
+    psi : float, array or casadi expression
+        Sliding angle from the radial direction [rad].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    """
     return _laws(psi, params)[0]
 
 
 def pressure_factor(psi: Any, params: CMMParams) -> Any:
-    """``p~ / kappa`` of eq. 2.27 [-]."""
+    """``p~ / kappa`` of eq. 2.27 [-].
+
+    Parameters
+    ----------
+    psi : float, array or casadi expression
+        Sliding angle from the radial direction [rad].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    """
     return _laws(psi, params)[1]
 
 
 def axial_factor(psi: Any, params: CMMParams) -> Any:
-    """Axial force on the sheave per unit side pressure: ``cos b0 + mu tan b0 cos psi / Q``."""
+    """Axial force on the sheave per unit side pressure: ``cos b0 + mu tan b0 cos psi / Q``.
+
+    Parameters
+    ----------
+    psi : float, array or casadi expression
+        Sliding angle from the radial direction [rad].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    """
     return _laws(psi, params)[2]
 
 
@@ -168,6 +206,14 @@ def separated_sliding_angle(driving: bool, params: CMMParams) -> float:
     Two roots in ``(0, pi)``: near ``pi`` (inward sliding, the driver's entry) and near ``0``
     (outward, the driven pulley's exit).  Seed 003 section 3.6 gives 2.9937 and 0.0481 rad
     for ``mu_BS = 0.05``, ``mu = 0.09``, ``beta_0 = 10 deg``.
+
+    Parameters
+    ----------
+    driving : bool
+        True for the driver's root (near ``pi``, inward sliding), False for the driven
+        pulley's (near 0).
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
     """
     target = params.band_friction_coefficient
     peak = optimize.minimize_scalar(lambda x: -friction_rate(x, params),
@@ -188,6 +234,21 @@ def sliding_field(theta: Any, theta_c: Any, sliding_start: Any, shift: Any,
     ``v_t = u - w (theta - start) + d (cos(theta - theta_c) - cos(start - theta_c))`` with
     ``u = sliding_start`` at ``theta = start``, ``w = shift`` and ``d = deformation``
     (``a Delta``, :func:`sattler_factor`).  Floats, NumPy arrays or CasADi symbols.
+
+    Parameters
+    ----------
+    theta : float, array or casadi expression
+        Angle on the wrap from the belt's entry [rad].
+    theta_c : float or casadi expression
+        Wedge-expansion centre ``theta_c`` [rad].
+    sliding_start : float, array or casadi expression
+        Tangential sliding ``u = omega_s / omega`` at ``theta = start`` [-].
+    shift : float or casadi expression
+        Dimensionless shift speed ``w = Rdot / (omega R)`` [-].
+    deformation : float or casadi expression
+        ``d = a Delta`` of the groove's opening [-].
+    start : float
+        Angle at which ``sliding_start`` is given [rad].
     """
     m = backend(theta, theta_c, sliding_start, shift)
     v_r = shift + deformation * m.sin(theta - theta_c)
@@ -198,7 +259,23 @@ def sliding_field(theta: Any, theta_c: Any, sliding_start: Any, shift: Any,
 
 def kinematics(theta: Any, theta_c: float, sliding_start: Any, shift: float,
                params: CMMParams, start: float = 0.0) -> tuple[Any, Any]:
-    """:func:`sliding_field` with ``d = a Delta`` of ``params`` [-]."""
+    """:func:`sliding_field` with ``d = a Delta`` of ``params`` [-].
+
+    Parameters
+    ----------
+    theta : float or array
+        Angle on the wrap from the belt's entry [rad].
+    theta_c : float
+        Wedge-expansion centre ``theta_c`` [rad].
+    sliding_start : float or array
+        Tangential sliding ``u = omega_s / omega`` at ``theta = start`` [-].
+    shift : float
+        Dimensionless shift speed ``w = Rdot / (omega R)`` [-].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    start : float
+        Angle at which ``sliding_start`` is given [rad].
+    """
     d = sattler_factor(params.sheave_half_angle) * params.deformation_amplitude
     return sliding_field(theta, theta_c, sliding_start, shift, d, start)
 
@@ -212,6 +289,37 @@ class PulleySolution:
     ``clamping`` ``S / (F_0 - sigma v^2)`` and ``torque`` ``T / (R (F_0 - sigma v^2))``.
     ``active`` marks the active arc (``|sin psi| > |cos psi|``: mostly tangential sliding,
     where the force changes); the rest is the idle arc (mostly radial sliding).
+
+    Parameters
+    ----------
+    wrap : float
+        Wrap angle ``alpha`` [rad].
+    tension_ratio : float
+        Tension ratio ``xi`` [-].
+    shift : float
+        Dimensionless shift speed ``w`` [-].
+    theta : numpy.ndarray
+        Wrap grid from the entry [rad].
+    psi : numpy.ndarray
+        Sliding angle along the grid [rad].
+    kappa : numpy.ndarray
+        Dimensionless belt force ``(F - sigma v^2) / (F_0 - sigma v^2)`` along the grid [-].
+    pressure : numpy.ndarray
+        Dimensionless side pressure ``p R / (F_0 - sigma v^2)`` along the grid [-].
+    theta_c : float
+        Wedge-expansion centre [rad].
+    sliding_start : float
+        Tangential sliding ``u_0`` at the entry [-].
+    clamping : float
+        Axial force ``S / (F_0 - sigma v^2)`` [-].
+    torque : float
+        Torque ``T / (R (F_0 - sigma v^2))`` [-].
+    iterations : int
+        Iterations (fixed point) or residual evaluations (Newton) of the solve.
+    theta_c_history : tuple of float
+        The iterates of ``theta_c`` [rad].
+    separated : numpy.ndarray
+        Mask of the separated arc (band-segment option) along the grid [-] (True on it).
     """
 
     wrap: float
@@ -281,7 +389,7 @@ def solve_pulley(wrap: float, tension_ratio: float, params: CMMParams, *, shift:
         equations solved together by ``scipy.optimize.root`` (hybr) from the bracketed
         ``u_0`` at ``theta_c_start`` (``iterations`` counts residual evaluations).
     guess : (float, float), optional
-        Warm start ``(u_0, theta_c)`` for ``"newton"`` (skips the bracketing scan).
+        Warm start ``(u_0 [-], theta_c [rad])`` for ``"newton"`` (skips the bracketing scan).
 
     Returns
     -------
@@ -450,6 +558,16 @@ def rigid_pulley(wrap: float, tension_ratio: float, params: CMMParams) -> dict[s
     Returns ``active_arc`` ``theta_a = sin(beta_0) |ln xi| / mu`` [rad] and ``clamping``
     ``S / (F_0 - sigma v^2) = cot(beta_0) / 2 [(alpha - theta_a) + theta_a (xi - 1) / ln xi]``
     (module docstring).  ``xi`` must not exceed gross slip, ``theta_a <= alpha``.
+
+    Parameters
+    ----------
+    wrap : float
+        Wrap angle ``alpha`` of the pulley [rad].
+    tension_ratio : float
+        Tension ratio ``xi = (F_exit - sigma v^2) / (F_entry - sigma v^2)`` [-] (of the
+        primary where two pulleys are coupled).
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
     """
     _check_pulley_input(wrap, tension_ratio, 0.0)
     rate = params.friction_coefficient / math.sin(params.sheave_half_angle)
@@ -468,7 +586,23 @@ def rigid_pulley(wrap: float, tension_ratio: float, params: CMMParams) -> dict[s
 # --------------------------------------------------------------------------- the variator
 @dataclasses.dataclass(frozen=True)
 class VariatorPoint:
-    """Coupled primary and secondary solution at one ratio, tension ratio and shift speed."""
+    """Coupled primary and secondary solution at one ratio, tension ratio and shift speed.
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio [-].
+    tension_ratio : float
+        Primary tension ratio ``xi_p`` [-].
+    shift : float
+        Primary dimensionless shift speed ``w_p`` [-].
+    torque_ratio : float
+        Torque ratio ``tau = T_p / T_p,max`` [-].
+    thrust_ratio : float
+        Thrust ratio ``kappa = S_p / S_s`` [-].
+    primary, secondary : PulleySolution
+        The two pulleys' solutions.
+    """
 
     ratio: float
     tension_ratio: float
@@ -481,7 +615,17 @@ class VariatorPoint:
 
 def wrap_angles_for_ratio(ratio: float, belt_length: float, center_distance: float
                           ) -> tuple[float, float]:
-    """Primary and secondary wrap angles [rad] at geometric ratio ``ratio`` [-]."""
+    """Primary and secondary wrap angles [rad] at geometric ratio ``ratio`` [-].
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
+    """
     if not (isinstance(ratio, (int, float)) and 0.0 < ratio < math.inf):
         raise ValueError(f"ratio = {ratio!r} is out of range: must be finite and > 0")
     r_p, r_s = geometry.radii_from_ratio(float(ratio), belt_length, center_distance)
@@ -495,6 +639,23 @@ def variator_point(ratio: float, tension_ratio: float, params: CMMParams, belt_l
 
     ``shift`` is the primary's ``w_p = Rdot_p / (omega_p R_p)``; the secondary shifts with
     ``w_s = -(alpha_p / alpha_s) w_p``.
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    tension_ratio : float
+        Tension ratio ``xi = (F_exit - sigma v^2) / (F_entry - sigma v^2)`` [-] (of the
+        primary where two pulleys are coupled).
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
+    shift : float
+        Dimensionless shift speed of the primary ``w_p = Rdot_p / (omega_p R_p)`` [-] (0: steady
+        ratio).
     """
     a_p, a_s = wrap_angles_for_ratio(ratio, belt_length, center_distance)
     driving = tension_ratio < 1.0
@@ -510,7 +671,28 @@ def variator_point(ratio: float, tension_ratio: float, params: CMMParams, belt_l
 def variator_point_guessed(ratio: float, tension_ratio: float, params: CMMParams,
                            belt_length: float, center_distance: float, shift: float = 0.0,
                            guess: tuple | None = None) -> VariatorPoint:
-    """:func:`variator_point` with warm starts ``((u_p, theta_c,p), (u_s, theta_c,s))``."""
+    """:func:`variator_point` with warm starts ``((u_p, theta_c,p), (u_s, theta_c,s))``.
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    tension_ratio : float
+        Tension ratio ``xi = (F_exit - sigma v^2) / (F_entry - sigma v^2)`` [-] (of the
+        primary where two pulleys are coupled).
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
+    shift : float
+        Dimensionless shift speed of the primary ``w_p = Rdot_p / (omega_p R_p)`` [-] (0: steady
+        ratio).
+    guess : tuple, optional
+        Warm starts ``((u_p [-], theta_c,p [rad]), (u_s [-], theta_c,s [rad]))`` of the two
+        pulleys.
+    """
     a_p, a_s = wrap_angles_for_ratio(ratio, belt_length, center_distance)
     driving = tension_ratio < 1.0
     g_p, g_s = guess if guess is not None else (None, None)
@@ -536,6 +718,22 @@ def point_at_torque_ratio(ratio: float, torque_ratio: float, params: CMMParams,
 
     ``xi_p`` is found by ``brentq`` on ``ln xi_p`` (``tau`` falls monotonically with
     ``xi_p``); the bracket ends at gross slip of the weaker pulley.
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    torque_ratio : float
+        Torque ratio ``tau = T_p / T_p,max`` [-].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
+    shift : float
+        Dimensionless shift speed of the primary ``w_p = Rdot_p / (omega_p R_p)`` [-] (0: steady
+        ratio).
 
     Raises
     ------
@@ -589,7 +787,21 @@ def point_at_torque_ratio(ratio: float, torque_ratio: float, params: CMMParams,
 
 def gross_slip_torque_ratio(ratio: float, params: CMMParams, belt_length: float,
                             center_distance: float, sign: float = 1.0) -> float:
-    """Largest ``|tau|`` the CMM belt carries at ``ratio`` (gross slip of either pulley)."""
+    """Largest ``|tau|`` the CMM belt carries at ``ratio`` (gross slip of either pulley).
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
+    sign : float
+        Direction of the torque [-]: ``+1`` driving, ``-1`` coasting.
+    """
     try:
         point_at_torque_ratio(ratio, sign * 1e3, params, belt_length, center_distance)
     except ValueError as err:
@@ -633,6 +845,23 @@ def creep_gain(ratio: float, torque_ratio: float, params: CMMParams, belt_length
     (the logarithmic creep law of Carbone et al. 2007, Mech. Mach. Theory 42: 409-428,
     with ``di/dt = -omega_p i (1 + alpha_p / (alpha_s i)) w_p`` from the belt length).
     ``point`` may pass the steady solution at ``(i, tau)`` if it is known.
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    torque_ratio : float
+        Torque ratio ``tau = T_p / T_p,max`` [-].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
+    shift_step : float
+        Step in ``w_p`` of the finite difference for ``D`` [-].
+    point : VariatorPoint, optional
+        The steady solution at ``(i, tau)`` if it is known.
     """
     base = point if point is not None else point_at_torque_ratio(
         ratio, torque_ratio, params, belt_length, center_distance)
@@ -650,6 +879,19 @@ def table_row(ratio: float, torque_ratios: Any, params: CMMParams, belt_length: 
     The torque ratios are visited from 0 outwards in each direction; each solve starts from
     the previous one (secant on ``ln xi_p``, warm-started pulleys).  Returns one dict per
     torque ratio, in the given order.
+
+    Parameters
+    ----------
+    ratio : float
+        Geometric ratio ``i = R_s / R_p`` [-].
+    torque_ratios : sequence of float
+        Torque ratios of the row [-].
+    params : CMMParams
+        Friction, groove, pulley deformation, band-segment option and wrap grid.
+    belt_length : float
+        Belt pitch length [m].
+    center_distance : float
+        Distance between the pulley axes [m].
     """
     taus = [float(t) for t in torque_ratios]
     out: dict[int, dict[str, float]] = {}

@@ -40,12 +40,24 @@ COLUMNS = ("ratio", "torque_ratio", "thrust_ratio", "creep_coefficient", "tensio
 
 
 def ratio_axis(grid: tuple = RATIO_GRID) -> np.ndarray:
-    """Ratio values of the table rows [-]."""
+    """Ratio values of the table rows [-].
+
+    Parameters
+    ----------
+    grid : tuple
+        ``(first [-], last [-], count)`` of the axis.
+    """
     return np.geomspace(grid[0], grid[1], int(grid[2]))
 
 
 def torque_ratio_axis(grid: tuple = TORQUE_RATIO_GRID) -> np.ndarray:
-    """Torque-ratio values of the table columns [-]."""
+    """Torque-ratio values of the table columns [-].
+
+    Parameters
+    ----------
+    grid : tuple
+        ``(first [-], last [-], count)`` of the axis.
+    """
     return np.linspace(grid[0], grid[1], int(grid[2]))
 
 
@@ -62,6 +74,22 @@ def generate(params: Any = None, variator: Any = None, *, ratios: Any = None,
     Returns ``{"ratio": (n,), "torque_ratio": (m,), "thrust_ratio": (n, m),
     "creep_coefficient": (n, m), "tension_ratio": (n, m), "wall_time": s, "geometry": ...}``.
     Raises :class:`variator_cmm.CMMSolveError` naming the failed rows (with the rows computed).
+
+    Parameters
+    ----------
+    params : CMMParams, optional
+        CMM parameters (default :func:`cvt_casadi.presets.passenger_car_cmm`).
+    variator : VariatorParams, optional
+        Geometry the table is computed on (default
+        :func:`cvt_casadi.presets.passenger_car_variator`).
+    ratios : array_like, optional
+        Ratio axis [-] (default :func:`ratio_axis`).
+    torque_ratios : array_like, optional
+        Torque-ratio axis [-] (default :func:`torque_ratio_axis`).
+    executor : concurrent.futures.Executor or dask client, optional
+        Where the rows run (:func:`cvt_casadi.sweep.sweep`; default local processes).
+    progress : bool, optional
+        Show a progress bar (default: when the output is a terminal).
     """
     from .. import presets
     from ..sweep import sweep
@@ -92,7 +120,17 @@ def generate(params: Any = None, variator: Any = None, *, ratios: Any = None,
 
 
 def write(table: dict[str, Any], path: Path, params: Any) -> None:
-    """Write ``table`` as CSV with a JSON header line (geometry and CMM parameters)."""
+    """Write ``table`` as CSV with a JSON header line (geometry and CMM parameters).
+
+    Parameters
+    ----------
+    table : dict
+        The result of :func:`generate`.
+    path : pathlib.Path
+        CSV file to write.
+    params : CMMParams
+        CMM parameters of the table (written to the header).
+    """
     header = {"geometry": table["geometry"], "cmm": params.to_dict(),
               "generator": "python -m cvt_casadi.components.variator_cmm_table"}
     lines = ["# " + json.dumps(header, sort_keys=True), ",".join(COLUMNS)]
@@ -173,7 +211,13 @@ def smooth_coefficients(degrees: tuple[int, int] = SMOOTH_DEGREES) -> tuple[np.n
 
 def smooth_fit_residuals(degrees: tuple[int, int] = SMOOTH_DEGREES) -> dict[str, float]:
     """Max and rms residual of :func:`smooth_table` on the table's points (``ln kappa``,
-    ``ln k_c``)."""
+    ``ln k_c``).
+
+    Parameters
+    ----------
+    degrees : tuple of int
+        Polynomial degrees in ``ln(ratio)`` and in the torque ratio.
+    """
     table = load_table()
     r, t = np.meshgrid(table["ratio"], table["torque_ratio"], indexing="ij")
     log_kappa, creep = smooth_table(r, t, degrees)
@@ -196,6 +240,15 @@ def smooth_table(ratio: Any, torque_ratio: Any, degrees: tuple[int, int] = SMOOT
     about 10 % between neighbouring points near gross slip; :func:`smooth_fit_residuals`) and its
     clamped edges stall Newton steps.  ``tau`` is smoothly clamped to the table's range (width
     0.02); the ratio is not (its range covers the end stops).
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio [-].
+    torque_ratio : float, array or casadi expression
+        Torque ratio ``tau`` [-].
+    degrees : tuple of int
+        Polynomial degrees in ``ln(ratio)`` and in the torque ratio.
     """
     from .._math import backend, smooth_clamp
 
@@ -223,6 +276,17 @@ def check_geometry(belt_length: Any, center_distance: Any, friction_coefficient:
     The geometry cannot be symbolic.  A symbolic friction coefficient or sheave angle (model
     mismatch studies) is accepted: it moves the operating point on the normalised torque-ratio
     axis of the stored map, whose shape stays that of the table's values (an approximation).
+
+    Parameters
+    ----------
+    belt_length : float
+        Belt pitch length of the model [m].
+    center_distance : float
+        Centre distance of the model [m].
+    friction_coefficient : float or casadi expression, optional
+        Friction coefficient ``mu`` of the model [-] (symbolic accepted).
+    sheave_half_angle : float or casadi expression, optional
+        Sheave half-angle ``beta`` of the model [rad] (symbolic accepted).
     """
     header = load_table()["header"]
     geo = header["geometry"]
@@ -248,7 +312,13 @@ def check_geometry(belt_length: Any, center_distance: Any, friction_coefficient:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Regenerate the stored table (or write it elsewhere with ``--output``)."""
+    """Regenerate the stored table (or write it elsewhere with ``--output``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``).
+    """
     from .. import presets
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -96,6 +96,11 @@ def pacejka_peak_slip(tyre: TyreParams) -> float:
     The peak is where ``C atan(phi) = pi / 2``, i.e. ``(1 - E) x + E atan(x) = tan(pi / (2C))``
     with ``x = B s``; the left side increases in ``x`` for ``E <= 1``.  ``E = 0`` gives the
     closed form ``s = tan(pi / (2C)) / B``; otherwise the root is found by bisection.
+
+    Parameters
+    ----------
+    tyre : TyreParams
+        Magic-formula coefficients and slip-state data of the tyre.
     """
     b, c, e = tyre.stiffness_factor, tyre.shape_factor, tyre.curvature_factor
     target = math.tan(math.pi / (2.0 * c))
@@ -137,13 +142,35 @@ def slip_rate(slip: Any, wheel_speed: Any, vehicle_speed: Any, wheel_radius: Any
 
 def steady_slip(wheel_speed: Any, vehicle_speed: Any, wheel_radius: Any,
                 tyre: TyreParams) -> Any:
-    """Steady value of the slip state ``(w r - v) / |v|`` (``|v|`` smoothed) [-]."""
+    """Steady value of the slip state ``(w r - v) / |v|`` (``|v|`` smoothed) [-].
+
+    Parameters
+    ----------
+    wheel_speed : float, array or casadi expression
+        Wheel speed ``w`` [rad/s].
+    vehicle_speed : float, array or casadi expression
+        Vehicle (hub) speed ``v`` [m/s].
+    wheel_radius : float, array or casadi expression
+        Rolling radius ``r`` [m].
+    tyre : TyreParams
+        Magic-formula coefficients and slip-state data of the tyre.
+    """
     return (wheel_speed * wheel_radius - vehicle_speed) / smooth_abs(vehicle_speed,
                                                                      tyre.slip_speed_width)
 
 
 def normal_load(grade: Any, vehicle: VehicleParams, tyre: TyreParams) -> Any:
-    """Static normal load on the driven axle ``share m g cos(theta)`` [N]."""
+    """Static normal load on the driven axle ``share m g cos(theta)`` [N].
+
+    Parameters
+    ----------
+    grade : float, array or casadi expression
+        Road grade angle ``theta`` [rad], positive uphill.
+    vehicle : VehicleParams
+        Vehicle body parameters (mass, drag, rolling resistance, wheel radius).
+    tyre : TyreParams
+        Magic-formula coefficients and slip-state data of the tyre.
+    """
     m = backend(grade)
     return tyre.driven_axle_load_share * vehicle.mass * STANDARD_GRAVITY * m.cos(grade)
 
@@ -151,7 +178,17 @@ def normal_load(grade: Any, vehicle: VehicleParams, tyre: TyreParams) -> Any:
 # -- road loads --------------------------------------------------------------------------------
 def aerodynamic_drag(speed: Any, vehicle: VehicleParams,
                      road: RoadLoadParams | None = None) -> Any:
-    """Aerodynamic drag ``0.5 rho C_d A v |v|`` (seed 001 eq. 62), ``|v|`` smoothed [N]."""
+    """Aerodynamic drag ``0.5 rho C_d A v |v|`` (seed 001 eq. 62), ``|v|`` smoothed [N].
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Vehicle speed ``v`` [m/s].
+    vehicle : VehicleParams
+        Vehicle body parameters (mass, drag, rolling resistance, wheel radius).
+    road : RoadLoadParams, optional
+        Smoothing width of ``|v|`` and ``sign(v)`` (the default settings if omitted).
+    """
     road = road or RoadLoadParams()
     return (0.5 * vehicle.air_density * vehicle.drag_coefficient * vehicle.frontal_area
             * speed * smooth_abs(speed, road.sign_speed_width))
@@ -159,7 +196,19 @@ def aerodynamic_drag(speed: Any, vehicle: VehicleParams,
 
 def rolling_resistance(speed: Any, grade: Any, vehicle: VehicleParams,
                        road: RoadLoadParams | None = None) -> Any:
-    """Rolling resistance ``f m g cos(theta) tanh(v / v_0)`` (seed 001 eq. 63) [N]."""
+    """Rolling resistance ``f m g cos(theta) tanh(v / v_0)`` (seed 001 eq. 63) [N].
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Vehicle speed ``v`` [m/s].
+    grade : float, array or casadi expression
+        Road grade angle ``theta`` [rad], positive uphill.
+    vehicle : VehicleParams
+        Vehicle body parameters (mass, drag, rolling resistance, wheel radius).
+    road : RoadLoadParams, optional
+        Smoothing width of ``|v|`` and ``sign(v)`` (the default settings if omitted).
+    """
     road = road or RoadLoadParams()
     m = backend(speed, grade)
     return (vehicle.rolling_resistance_coefficient * vehicle.mass * STANDARD_GRAVITY
@@ -167,7 +216,15 @@ def rolling_resistance(speed: Any, grade: Any, vehicle: VehicleParams,
 
 
 def grade_force(grade: Any, vehicle: VehicleParams) -> Any:
-    """Grade resistance ``m g sin(theta)`` (seed 001 eq. 64), ``theta`` > 0 uphill [N]."""
+    """Grade resistance ``m g sin(theta)`` (seed 001 eq. 64), ``theta`` > 0 uphill [N].
+
+    Parameters
+    ----------
+    grade : float, array or casadi expression
+        Road grade angle ``theta`` [rad], positive uphill.
+    vehicle : VehicleParams
+        Vehicle body parameters (mass, drag, rolling resistance, wheel radius).
+    """
     m = backend(grade)
     return vehicle.mass * STANDARD_GRAVITY * m.sin(grade)
 
@@ -175,7 +232,19 @@ def grade_force(grade: Any, vehicle: VehicleParams) -> Any:
 def road_load(speed: Any, grade: Any, vehicle: VehicleParams,
               road: RoadLoadParams | None = None) -> Any:
     """Total road load: drag + rolling resistance + grade resistance [N] (seed 001 eq. 66
-    without the inertia term, which the model's states carry)."""
+    without the inertia term, which the model's states carry).
+
+    Parameters
+    ----------
+    speed : float, array or casadi expression
+        Vehicle speed ``v`` [m/s].
+    grade : float, array or casadi expression
+        Road grade angle ``theta`` [rad], positive uphill.
+    vehicle : VehicleParams
+        Vehicle body parameters (mass, drag, rolling resistance, wheel radius).
+    road : RoadLoadParams, optional
+        Smoothing width of ``|v|`` and ``sign(v)`` (the default settings if omitted).
+    """
     return (aerodynamic_drag(speed, vehicle, road) + rolling_resistance(speed, grade, vehicle, road)
             + grade_force(grade, vehicle))
 
@@ -186,12 +255,12 @@ def brake_torque(command: Any, wheel_speed: Any, brakes: BrakeParams) -> Any:
 
     Parameters
     ----------
-    command : float or casadi expression
-        Brake command in ``[0, 1]`` (fraction of ``max_brake_torque``).
     wheel_speed : float or casadi expression
         Wheel speed [rad/s].
     brakes : BrakeParams
         ``max_brake_torque``, ``brake_speed_width``.
+    command : float or casadi expression
+        Brake command [-] in ``[0, 1]`` (fraction of ``max_brake_torque``).
     """
     m = backend(command, wheel_speed)
     return command * brakes.max_brake_torque * m.tanh(wheel_speed / brakes.brake_speed_width)
@@ -206,6 +275,25 @@ def add_vehicle(asm: Assembly, vehicle: Any, driveline: Any, tyre: Any, brakes: 
     on shaft ``wheel``; declares the states ``vehicle_speed`` and ``tyre_slip`` (relaxation
     length) and the inputs ``brake`` [-] and ``grade`` [rad].  The rear wheels roll without
     slip: their brake share acts as a force on the body (seed 004 eq. 6, seed 001 eqs. 62-68).
+
+    Parameters
+    ----------
+    asm : Assembly
+        The assembly the vehicle is added to.
+    vehicle : VehicleParams or parameter view
+        Vehicle body parameters, numeric or a parameter view with symbolic fields.
+    driveline : DrivelineParams or parameter view
+        Wheel inertia (lumped on the driven wheel).
+    tyre : TyreParams or parameter view
+        Tyre parameters.
+    brakes : BrakeParams or parameter view
+        Brake torque and its front share.
+    road : RoadLoadParams or parameter view
+        Smoothing width of ``|v|`` and ``sign(v)`` in the road loads.
+    wheel : str
+        Name of the driven-wheel shaft (speed signal).
+    initial_speed : float
+        Start value of the vehicle speed [m/s].
     """
     r = vehicle.wheel_radius
     w = asm.speed(wheel)

@@ -456,7 +456,7 @@ def from_arrays(time: Sequence[float] | np.ndarray, speed: Sequence[float] | np.
     time : array_like
         Sample times [s], finite and strictly increasing.
     speed : array_like
-        Speeds in ``unit``, finite and >= 0, one per time.
+        Speeds in ``unit`` ([m/s] or [km/h]), finite and >= 0, one per time.
     name : str
         Name of the cycle.
     unit : {"m/s", "km/h"}

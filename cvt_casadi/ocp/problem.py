@@ -52,7 +52,23 @@ INF = math.inf
 
 @dataclasses.dataclass(frozen=True)
 class Control:
-    """A model input chosen by the optimiser (bounds in physical units, rate per second)."""
+    """A model input chosen by the optimiser (bounds in physical units, rate per second).
+
+    Parameters
+    ----------
+    name : str
+        Signal name in the model.
+    lower, upper : float
+        Bounds of the input [SI].
+    rate : float
+        Bound on ``|du/dt|`` [SI/s] (``inf``: none).
+    weight : float
+        Cost weight on ``(u / nominal)^2`` per second [1/s].
+    rate_weight : float
+        Cost weight on ``(du/dt * 1 s / nominal)^2`` per second [1/s].
+    nominal : float
+        Scale of the signal [SI] in the cost or constraint.
+    """
 
     name: str
     lower: float
@@ -65,7 +81,19 @@ class Control:
 
 @dataclasses.dataclass(frozen=True)
 class Tracking:
-    """``weight * ((signal - reference) / nominal)^2`` per second, and at the horizon's end."""
+    """``weight * ((signal - reference) / nominal)^2`` per second, and at the horizon's end.
+
+    Parameters
+    ----------
+    name : str
+        Signal name in the model.
+    weight : float
+        Weight of ``((signal - reference) / nominal)^2`` per second [1/s].
+    terminal_weight : float
+        Weight of the same term at the horizon's end [-].
+    nominal : float
+        Scale of the signal [SI] in the cost or constraint.
+    """
 
     name: str
     weight: float
@@ -75,7 +103,17 @@ class Tracking:
 
 @dataclasses.dataclass(frozen=True)
 class StageCost:
-    """``weight * signal / nominal`` integrated over the horizon (e.g. a power loss)."""
+    """``weight * signal / nominal`` integrated over the horizon (e.g. a power loss).
+
+    Parameters
+    ----------
+    name : str
+        Signal name in the model.
+    weight : float
+        Weight of ``signal / nominal`` per second [1/s].
+    nominal : float
+        Scale of the signal [SI] in the cost or constraint.
+    """
 
     name: str
     weight: float
@@ -84,7 +122,19 @@ class StageCost:
 
 @dataclasses.dataclass(frozen=True)
 class PathConstraint:
-    """``lower <= signal <= upper`` at stages 1..N; soft: slack with an L1 penalty."""
+    """``lower <= signal <= upper`` at stages 1..N; soft: slack with an L1 penalty.
+
+    Parameters
+    ----------
+    name : str
+        Signal name in the model.
+    lower, upper : float
+        Bounds of the signal [SI].
+    soft_weight : float or None
+        Weight of the L1 slack penalty [1/s] (``None``: a hard constraint).
+    nominal : float
+        Scale of the signal [SI] in the cost or constraint.
+    """
 
     name: str
     lower: float
@@ -266,7 +316,13 @@ class OCP:
 
 
 class Transcribed:
-    """The NLP of an :class:`OCP`: variables, constraints, cost, bounds and index layout."""
+    """The NLP of an :class:`OCP`: variables, constraints, cost, bounds and index layout.
+
+    Parameters
+    ----------
+    ocp : OCP
+        The optimal control problem to transcribe.
+    """
 
     def __init__(self, ocp: OCP):
         self.ocp = ocp

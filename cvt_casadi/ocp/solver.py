@@ -71,11 +71,11 @@ class MPCSolution:
     Attributes
     ----------
     u0 : numpy.ndarray
-        First control of the plan (physical units, control order).
+        First control of the plan [SI] (physical units, control order).
     x_plan : numpy.ndarray
-        Predicted states (nx, N + 1).
+        Predicted states [SI] (nx, N + 1).
     u_plan : numpy.ndarray
-        Planned controls (nc, N).
+        Planned controls [SI] (nc, N).
     success : bool
         The solver reported success (Ipopt: solved or solved to acceptable level; RTI: the QP
         was solved).
@@ -86,7 +86,7 @@ class MPCSolution:
     wall_time : float
         Wall time of the solve [s].
     cost : float
-        Optimal cost.
+        Optimal cost [-].
     """
 
     u0: np.ndarray
@@ -101,7 +101,32 @@ class MPCSolution:
 
 class MPCStep:
     """A transcribed OCP (:class:`~cvt_casadi.ocp.problem.Transcribed`) with its NLP solver,
-    built once (see the module docstring)."""
+    built once (see the module docstring).
+
+    Parameters
+    ----------
+    nlp : Transcribed
+        The transcribed OCP (:class:`~cvt_casadi.ocp.problem.Transcribed`; :meth:`OCP.build
+        <cvt_casadi.ocp.problem.OCP.build>` makes both).
+    solver : {"ipopt", "sqp_rti", "fatrop"}
+        NLP solver (see the module docstring).
+    options : mapping, optional
+        Extra ``nlpsol`` options (override the defaults).
+    qpsol : {"osqp", "qrqp", "hpipm", "qpoases"}
+        QP solver of ``"sqp_rti"``.
+    jit : bool
+        Compile the NLP's Functions with the system C compiler.
+    jit_flags : tuple of str
+        Compiler flags of ``jit``.
+    max_iter : int, optional
+        Iteration limit of the solver.
+    time_limit : float, optional
+        Ipopt's ``max_cpu_time`` per solve [s].
+    hessian : {"gauss_newton", "exact"}
+        Hessian of the Lagrangian used by the solver.
+    regularization : float
+        Regularisation added to the Gauss-Newton Hessian [-].
+    """
 
     def __init__(self, nlp: Any, solver: str = "ipopt", *, options: Mapping | None = None,
                  qpsol: str = "osqp", jit: bool = False, jit_flags: tuple[str, ...] = ("-O1",),

@@ -26,6 +26,11 @@ def as_real(value: Any) -> float | int | None:
     """``value`` as a Python ``int``/``float`` if it is a real number (numpy scalars included).
 
     Returns None for anything else, booleans included (``True`` is not a quantity).
+
+    Parameters
+    ----------
+    value : object
+        Anything.
     """
     if isinstance(value, (bool, str, bytes)) or not isinstance(value, numbers.Real):
         return None
@@ -52,13 +57,13 @@ def quantity(
     unit : str
         SI unit of the field (``"-"`` for dimensionless).
     low, high : float
-        Bounds of the allowed interval.
+        Bounds of the allowed interval [SI].
     low_inclusive, high_inclusive : bool
         Whether the bounds themselves are allowed (default: ``low < value <= high``).
     description : str
         One-line meaning of the field.
     default : float, optional
-        Only for numerical settings; physical values must be given explicitly.
+        Only for numerical settings [SI]; physical values must be given explicitly.
     allow_inf : bool
         Accept ``+inf`` (meaning "no limit"), e.g. for an optional maximum radius.
     """
@@ -77,7 +82,17 @@ def quantity(
 
 
 def choice(options: tuple[str, ...], *, description: str = "", default: Any = dataclasses.MISSING):
-    """Declare a string field restricted to ``options``."""
+    """Declare a string field restricted to ``options``.
+
+    Parameters
+    ----------
+    options : tuple of str
+        The allowed values.
+    description : str
+        One-line meaning of the field.
+    default : str, optional
+        Default value (one of ``options``).
+    """
     meta = {"choices": tuple(options), "description": description, "unit": ""}
     if default is dataclasses.MISSING:
         return dataclasses.field(metadata=meta)
@@ -86,7 +101,17 @@ def choice(options: tuple[str, ...], *, description: str = "", default: Any = da
 
 def check_integer(label: str, value: Any, low: int, high: int) -> int:
     """``value`` if it is an integer (not a bool) within ``[low, high]``; otherwise a
-    ValueError naming ``label``, the value and the range."""
+    ValueError naming ``label``, the value and the range.
+
+    Parameters
+    ----------
+    label : str
+        Name of the value in the error message.
+    value : object
+        The value to check.
+    low, high : int
+        Allowed range, bounds included.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not (
             low <= value <= high):
         raise ValueError(f"{label} = {value!r} is out of range: must be an integer within "
@@ -95,7 +120,13 @@ def check_integer(label: str, value: Any, low: int, high: int) -> int:
 
 
 def range_text(meta: dict) -> str:
-    """Human-readable allowed range of a :func:`quantity` field, e.g. ``"0 < value <= 1"``."""
+    """Human-readable allowed range of a :func:`quantity` field, e.g. ``"0 < value <= 1"``.
+
+    Parameters
+    ----------
+    meta : dict
+        Metadata of a :func:`quantity` field.
+    """
     lo, hi = meta["low"], meta["high"]
     parts = []
     if lo > -_INF:
@@ -108,7 +139,19 @@ def range_text(meta: dict) -> str:
 
 
 def check_value(owner: str, name: str, value: Any, meta: dict) -> None:
-    """Raise ``ValueError`` if ``value`` violates the field description ``meta``."""
+    """Raise ``ValueError`` if ``value`` violates the field description ``meta``.
+
+    Parameters
+    ----------
+    owner : str
+        Class name for the error message.
+    name : str
+        Field name.
+    value : object
+        The value to check.
+    meta : dict
+        Metadata of a :func:`quantity` or :func:`choice` field.
+    """
     if "choices" in meta:
         if value not in meta["choices"]:
             raise ValueError(

@@ -70,6 +70,11 @@ def passenger_car_clutch(**changes: float) -> ClutchParams:
     Seed 001 gives the form only (its values were lost in extraction); every value is an
     assumption for a 200 mm single-plate clutch, marked below.  ``changes`` override single
     fields.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     values = dict(
         friction_coefficient=0.3,  # assumption: organic dry facing, typical 0.25-0.35

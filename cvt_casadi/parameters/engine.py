@@ -143,6 +143,11 @@ def passenger_car_engine(**changes: float) -> EngineParams:
     seed 004 eq. 1 gives the form of the torque dynamics but not its constants.  Every other
     value is an assumption, typical of a 1.3 L naturally aspirated four-cylinder petrol engine
     with that rating, marked below.  ``changes`` override single fields.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     values = dict(
         rated_power=56e3,  # seed 004, Appendix A: P_emax = 56 kW

@@ -152,6 +152,11 @@ def passenger_car_hydraulics(**changes: float) -> HydraulicsParams:
     lowest primary radius with a safety factor 1.3 is about 27 kN, twice that leaves room for
     converter torque multiplication); the double primary piston has 1.5 times the secondary
     area so the primary can hold and upshift the ratio at a lower pressure than the secondary.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     oil_density = 850.0  # assumption: ATF/CVTF at operating temperature [kg/m^3]
     # assumption: double primary piston, two chambers r_i = 30 mm, r_o = 56 mm

@@ -93,6 +93,11 @@ def passenger_car_tyre(**changes: float) -> TyreParams:
     Assumptions: the magic-formula coefficients are the customary dry-asphalt set
     (B = 10, C = 1.9, E = 0.97 with D = 1 x load, as quoted e.g. in the MathWorks
     Simscape Driveline magic-formula tyre documentation); its peak lies at about 18 % slip.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     values = dict(
         peak_friction_coefficient=1.0,  # assumption: dry asphalt
@@ -116,6 +121,11 @@ def passenger_car_brakes(**changes: float) -> BrakeParams:
     (``m g r = 4131 N m``); the front share equals the driven-axle load share of
     :func:`passenger_car_tyre`, so in this model without load transfer the front tyre
     (``mu = 1``) stays just below its peak at full braking.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     values = dict(
         max_brake_torque=4100.0,  # assumption: about 0.99 g at 1560 kg and 0.27 m

@@ -77,6 +77,11 @@ def passenger_car_torque_converter(**changes: float) -> TorqueConverterParams:
     Seed 004 (section 3.2, eqs. 2-4; section 3.5.2) gives only the form; every value is an
     assumption for a small (about 230 mm) three-element converter, marked below.
     ``changes`` override single fields.
+
+    Parameters
+    ----------
+    changes : float
+        Fields to override, by name, in the field's unit [SI] (validated again).
     """
     engine_max_torque = 115.0  # seed 004, Appendix A [N m]
     values = dict(

@@ -33,7 +33,7 @@ class TimeSeries:
     times : array_like
         Strictly increasing breakpoints [s].
     values : array_like
-        Values at the breakpoints (same length as ``times``).
+        Values at the breakpoints [SI] (same length as ``times``).
     interpolation : {"linear", "previous"}
         ``"linear"``: piecewise linear between breakpoints; ``"previous"``: each value is held
         until the next breakpoint (zero-order hold, steps at the breakpoints). Before the first
@@ -93,6 +93,15 @@ def as_series(name: str, spec: Any, t: np.ndarray) -> TimeSeries:
     ``spec`` is a number (constant), an array of ``len(t)`` values (piecewise linear on
     ``t``), a ``(times, values[, interpolation])`` tuple or a :class:`TimeSeries`.  Errors
     (wrong shape, NaN, infinity) name the input.
+
+    Parameters
+    ----------
+    name : str
+        Input name (for error messages).
+    spec : float, array, tuple or TimeSeries
+        The user's specification, in the input's unit [SI].
+    t : numpy.ndarray
+        Output grid [s].
     """
     if isinstance(spec, TimeSeries):
         return spec
@@ -117,7 +126,15 @@ def as_series(name: str, spec: Any, t: np.ndarray) -> TimeSeries:
 
 
 def check_grid_size(name: str, size: int) -> None:
-    """Refuse a grid of more than :data:`MAX_GRID_POINTS` points (before allocating it)."""
+    """Refuse a grid of more than :data:`MAX_GRID_POINTS` points (before allocating it).
+
+    Parameters
+    ----------
+    name : str
+        What the grid is, for the error message.
+    size : int
+        Number of points.
+    """
     if size > MAX_GRID_POINTS:
         raise ValueError(
             f"{name} has {size} time points: more than the limit of {MAX_GRID_POINTS} "
@@ -126,7 +143,13 @@ def check_grid_size(name: str, size: int) -> None:
 
 
 def check_time_grid(t: Any) -> np.ndarray:
-    """``t`` as a float array: 1-D, at least 2 finite, strictly increasing points, not too many."""
+    """``t`` as a float array: 1-D, at least 2 finite, strictly increasing points, not too many.
+
+    Parameters
+    ----------
+    t : array_like
+        Output times [s].
+    """
     size = t.size if isinstance(t, np.ndarray) else (len(t) if hasattr(t, "__len__") else 1)
     check_grid_size("t", int(size))  # before any conversion or copy
     t = np.asarray(t, dtype=float)
@@ -143,7 +166,13 @@ def check_time_grid(t: Any) -> np.ndarray:
 
 
 def check_max_num_steps(value: Any) -> int:
-    """``max_num_steps`` as an int >= 1."""
+    """``max_num_steps`` as an int >= 1.
+
+    Parameters
+    ----------
+    value : object
+        The requested ``max_num_steps``.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(float(value)) or int(value) != value or value < 1:
         raise ValueError(f"max_num_steps = {value!r} is out of range: must be an integer >= 1")
@@ -151,7 +180,15 @@ def check_max_num_steps(value: Any) -> int:
 
 
 def check_tolerance(name: str, value: float) -> float:
-    """A solver tolerance: finite, ``0 < value < 1``."""
+    """A solver tolerance: finite, ``0 < value < 1``.
+
+    Parameters
+    ----------
+    name : str
+        ``"rtol"`` or ``"atol"``, for the error message.
+    value : float
+        The tolerance [-].
+    """
     try:
         value = float(value)
     except (TypeError, ValueError):
@@ -163,7 +200,25 @@ def check_tolerance(name: str, value: float) -> float:
 
 
 class Plan:
-    """Everything a run needs, validated: grid, numeric vectors, input coefficients."""
+    """Everything a run needs, validated: grid, numeric vectors, input coefficients.
+
+    Parameters
+    ----------
+    model : Model
+        The model to run.
+    t : array_like
+        Output times [s].
+    inputs : mapping, optional
+        Input specifications by name (see :func:`as_series`).
+    x0 : mapping or sequence, optional
+        Initial states [SI] by name, or a full vector.
+    z0 : mapping, optional
+        Guesses of the algebraic variables [SI] by name.
+    params : mapping, optional
+        Parameter values [SI] by name.
+    sample_step : float, optional
+        Largest step between event-indicator samples [s].
+    """
 
     def __init__(self, model: Model, t: Any, inputs: Mapping[str, Any] | None,
                  x0: Mapping[str, float] | Sequence[float] | None,

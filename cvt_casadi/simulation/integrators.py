@@ -71,6 +71,19 @@ def integrator_options(solver: str, rtol: float, atol: float, max_num_steps: int
 
     The names are checked against a one-state integrator of the same plugin (built without
     the user's options, so nothing of the user's problem is solved).
+
+    Parameters
+    ----------
+    solver : {"cvodes", "idas"}
+        Integrator plugin.
+    rtol : float
+        Relative tolerance [-].
+    atol : float
+        Absolute tolerance on the scaled states [-].
+    max_num_steps : int
+        Step limit per integrator call.
+    options : mapping, optional
+        Extra integrator options (checked by name).
     """
     opts = {"reltol": rtol, "abstol": atol, "max_num_steps": int(max_num_steps),
             "disable_internal_warnings": True, "show_eval_warnings": False}

@@ -17,6 +17,23 @@ def assemble(model: Model, plan: Plan, X: np.ndarray, Z: np.ndarray, n: int,
 
     Only the points of the output grid ``plan.t`` among them are kept (input breakpoints
     inside the grid are integration knots, not outputs).
+
+    Parameters
+    ----------
+    model : Model
+        The model that was run.
+    plan : Plan
+        The run's plan (grid and inputs).
+    X : numpy.ndarray
+        States [SI] on the integration grid, one column per point.
+    Z : numpy.ndarray
+        Algebraic variables [SI] on the same grid.
+    n : int
+        Number of grid points reached.
+    stats : dict
+        Integrator statistics.
+    events : list, optional
+        The event log.
     """
     U = plan.input_values[:, :n]
     P = np.repeat(plan.p[:, None], n, axis=1)
@@ -35,7 +52,17 @@ def assemble(model: Model, plan: Plan, X: np.ndarray, Z: np.ndarray, n: int,
 
 def raise_if_not_finite(model: Model, result: SimResult, solver: str) -> None:
     """Raise :class:`SimulationError` naming the signals that are not finite, with the result
-    up to the output time before the first one attached."""
+    up to the output time before the first one attached.
+
+    Parameters
+    ----------
+    model : Model
+        The model that was run.
+    result : SimResult
+        Its result.
+    solver : str
+        Integrator plugin (for the message).
+    """
     bad = [n for n in result.names if not np.all(np.isfinite(result[n]))]
     if not bad:
         return

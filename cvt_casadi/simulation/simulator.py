@@ -69,7 +69,7 @@ class Simulator:
     model : Model
         The model to integrate.
     rtol, atol : float
-        Relative and absolute tolerance, ``0 < tol < 1``; ``atol`` applies to states scaled by
+        Relative and absolute tolerance [-], ``0 < tol < 1``; ``atol`` applies to states scaled by
         their nominal values.
     solver : {"cvodes", "idas"}, optional
         Default: CVODES for ODE models, IDAS for DAEs.
