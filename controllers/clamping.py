@@ -58,6 +58,17 @@ def required_force(torque: Any, primary_radius: Any, variator: VariatorParams,
 
     ``F_req = S_f |T| cos(beta) / (2 mu R_p)`` with the primary radius ``R_p`` [m] (the
     component's :func:`~cvt_casadi.components.variator.clamping_force_for_torque`).
+
+    Parameters
+    ----------
+    torque : float, array or casadi expression
+        Torque to be held [N m].
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    variator : VariatorParams
+        Variator parameters (``friction_coefficient``, ``sheave_half_angle``).
+    settings : ClampingSettings
+        Safety factor, force reserves and smoothing widths.
     """
     return var.clamping_force_for_torque(torque, primary_radius, settings.safety_factor,
                                          variator, settings.torque_width)
@@ -71,6 +82,19 @@ def secondary_force_command(primary_torque_estimate: Any, primary_radius: Any,
     ``thrust_ratio`` is ``kappa = F_p / F_s`` at steady ratio (the ratio controller's
     feedforward); ``min(1, kappa)`` is a smooth minimum (width ``thrust_ratio_width``), never
     above either.  With the default ``kappa = 1`` it is the secondary-only law.
+
+    Parameters
+    ----------
+    primary_torque_estimate : float, array or casadi expression
+        Estimated torque on the primary shaft [N m] (:func:`clamping_torque`).
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    variator : VariatorParams
+        Variator parameters (``friction_coefficient``, ``sheave_half_angle``).
+    settings : ClampingSettings
+        Safety factor, force reserves and smoothing widths.
+    thrust_ratio : float, array or casadi expression
+        Thrust ratio ``kappa = F_p / F_s`` at steady ratio [-].
     """
     weaker = -smooth_max(-1.0, -thrust_ratio, settings.thrust_ratio_width)
     return (required_force(primary_torque_estimate, primary_radius, variator, settings) / weaker
@@ -86,6 +110,21 @@ def primary_force_floor(primary_torque_estimate: Any, primary_radius: Any,
     ``max(F_req + F_min,p, F_cf)`` (smooth, width ``width`` [N]): the torque requirement of
     :func:`required_force` plus its reserve, and the centrifugal force ``F_cf = c_p w_p^2``
     the cylinder gives at zero pressure.
+
+    Parameters
+    ----------
+    primary_torque_estimate : float, array or casadi expression
+        Estimated torque on the primary shaft [N m] (:func:`clamping_torque`).
+    primary_radius : float, array or casadi expression
+        Primary running radius ``R_p`` [m].
+    variator : VariatorParams
+        Variator parameters (``friction_coefficient``, ``sheave_half_angle``).
+    settings : ClampingSettings
+        Safety factor, force reserves and smoothing widths.
+    centrifugal_force : float, array or casadi expression
+        Force of the primary cylinder at zero pressure ``c_p w_p^2`` [N].
+    width : float
+        Smoothing width of the maximum [N].
     """
     need = (required_force(primary_torque_estimate, primary_radius, variator, settings)
             + settings.primary_min_force)
@@ -100,6 +139,17 @@ def clamping_torque(torque_estimate: Any, upstream_inertia: Any, primary_acceler
     ``J_in``: inertia upstream of the belt [kg m^2], ``dw_p/dt`` [rad/s^2]).  Returned:
     ``max(|T|, |T - J_in dw_p/dt|)`` (smooth), so an error in the acceleration estimate can
     only raise the force above the engine-torque-only law.
+
+    Parameters
+    ----------
+    torque_estimate : float, array or casadi expression
+        Engine torque after the launch device [N m].
+    upstream_inertia : float, array or casadi expression
+        Inertia upstream of the belt ``J_in`` [kg m^2].
+    primary_acceleration : float, array or casadi expression
+        Primary acceleration ``dw_p/dt`` [rad/s^2].
+    settings : ClampingSettings
+        Safety factor, force reserves and smoothing widths.
     """
     width = settings.torque_width
     return smooth_max(smooth_abs(torque_estimate, width),

@@ -30,7 +30,17 @@ def default_grid(params: PassengerCar, launch: str = "torque_converter", n_torqu
                  n_ratio: int = 20, n_speed: int = 10) -> tuple[np.ndarray, ...]:
     """Grid covering the car's operation: torque from coasting (-0.5 T_max) to the launch
     device's peak (``T_max`` times the converter's stall ratio, or ``T_max`` with the clutch)
-    [N m], the ratio range, primary speed 700 rpm ... the engine's maximum speed [rad/s]."""
+    [N m], the ratio range, primary speed 700 rpm ... the engine's maximum speed [rad/s].
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    n_torque, n_ratio, n_speed : int
+        Grid points in torque, ratio and primary speed.
+    """
     e = params.engine
     peak = e.max_torque * (params.torque_converter.stall_torque_ratio
                            if launch == "torque_converter" else 1.0)
@@ -47,6 +57,33 @@ class ClampingMap:
     ``success`` marks the points where every constraint holds (margin, thrust ratio,
     pressure range); elsewhere (torques the cylinders cannot hold with the margin) the forces
     are those at the maximum pressure the solver reached.
+
+    Parameters
+    ----------
+    torque : numpy.ndarray
+        Torque axis: torque the launch device puts on the primary [N m].
+    ratio : numpy.ndarray
+        Ratio axis [-].
+    primary_speed : numpy.ndarray
+        Primary-speed axis [rad/s].
+    primary_force, secondary_force : numpy.ndarray
+        Minimal-loss clamping forces on the grid [N].
+    pump_power : numpy.ndarray
+        Pump power at those forces [W].
+    slip_loss : numpy.ndarray
+        Belt slip power [W].
+    torque_loss : numpy.ndarray
+        Variator torque-loss power [W].
+    success : numpy.ndarray
+        Grid mask [-]: True where every constraint holds.
+    settings : OptimalClampingSettings
+        Margin of the map.
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device the grid was made for.
+    wall_time : float
+        Wall-clock time of the map [s].
+    params : PassengerCar, optional
+        The car the map was computed for.
     """
 
     torque: np.ndarray

@@ -83,7 +83,15 @@ TRACE_INPUTS = ("wheel_speed", "wheel_acceleration", "engine_speed", "input_torq
 
 
 class ClampingOCPError(RuntimeError):
-    """A window's NLP failed; ``result`` holds the windows solved before it."""
+    """A window's NLP failed; ``result`` holds the windows solved before it.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong.
+    result : ClampingOCPResult, optional
+        The windows solved before the failure.
+    """
 
     def __init__(self, message: str, result: ClampingOCPResult | None = None):
         super().__init__(message)
@@ -111,7 +119,7 @@ class ClampingOCPSettings:
         Weight on ``(p_cmd / 1 MPa)^2`` per second [kJ/s]: regularises the standstill, where
         the losses do not depend on the pressure that is not the line pressure.
     soft_weight : float
-        Exact penalty on a constraint violation [kJ/s per unit of the signal's nominal].
+        Exact penalty on a constraint violation [kJ/s] per unit of the signal's nominal.
     transcription : {"collocation", "multiple_shooting"}
         Direct collocation (Radau, ``degree`` points per sample; default: the same optimum as
         RK4 multiple shooting with 12.5 ms sub-steps within 0.01 % on a 20 s window, at a
@@ -218,7 +226,13 @@ class ClampingOCPSettings:
 
 
 def check_launch(launch: Any) -> str:
-    """``launch`` if it is a launch device name, else a ValueError naming it."""
+    """``launch`` if it is a launch device name, else a ValueError naming it.
+
+    Parameters
+    ----------
+    launch : object
+        The launch device name to check.
+    """
     if launch not in LAUNCHES:
         raise ValueError(f"launch = {launch!r} is not allowed: must be one of {list(LAUNCHES)}")
     return launch
@@ -232,6 +246,31 @@ class CycleTrace:
     ``input_torque`` is the torque the launch device delivers to the primary shaft [N m];
     ``primary_pressure_command`` / ``secondary_pressure_command`` and the pressures and
     forces are the safety-factor run's.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s].
+    wheel_speed : numpy.ndarray
+        Wheel speed [rad/s].
+    wheel_acceleration : numpy.ndarray
+        Wheel acceleration [rad/s^2].
+    engine_speed : numpy.ndarray
+        Engine speed [rad/s].
+    input_torque : numpy.ndarray
+        Torque the launch device delivers to the primary shaft [N m].
+    ratio : numpy.ndarray
+        Geometric ratio [-].
+    shift_rate : numpy.ndarray
+        Ratio rate ``di/dt`` [1/s].
+    primary_pressure, secondary_pressure : numpy.ndarray
+        Cylinder pressures of the safety-factor run [Pa].
+    primary_pressure_command, secondary_pressure_command : numpy.ndarray
+        Pressure commands of the safety-factor run [Pa].
+    secondary_force : numpy.ndarray
+        Secondary clamping force of the safety-factor run [N].
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device of the run.
     """
 
     t: np.ndarray
@@ -292,7 +331,19 @@ class CycleTrace:
 def reference_run(powertrain: Powertrain, cycle: DriveCycle | str, dt: float,
                   settings: Any = None) -> Any:
     """The safety-factor closed loop over ``cycle`` on a ``dt`` grid
-    (:func:`controllers.closed_loop.run_cycle`)."""
+    (:func:`controllers.closed_loop.run_cycle`).
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one (:func:`cvt_casadi.cycles.load`).
+    dt : float
+        Sample time of the trace [s].
+    settings : BaselineSettings, optional
+        Settings of the closed loop (default: the safety-factor baseline).
+    """
     from .closed_loop import run_cycle
 
     return run_cycle(powertrain, cycle, settings=settings, output_step=dt)
@@ -304,7 +355,17 @@ def clamping_prediction_model(params: PassengerCar, launch: str,
     """:func:`~cvt_casadi.prediction.ratio_prediction_model` plus ``ratio_error`` (ratio
     minus the previewed input ``target_ratio``) and ``primary_traction_usage``
     (:func:`~cvt_casadi.components.variator.traction_usage` of the primary's traction
-    coefficient)."""
+    coefficient).
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    settings : ClampingOCPSettings, optional
+        Settings of the OCP (default ``ClampingOCPSettings()``).
+    """
     s = settings or ClampingOCPSettings()
     check_launch(launch)
     if params.variator.shift_law == "cmm" and s.prediction_shift_law != "cmm":
@@ -324,7 +385,13 @@ def clamping_prediction_model(params: PassengerCar, launch: str,
 
 
 def ratio_range(params: PassengerCar) -> tuple[float, float]:
-    """Ratio range of the OCP [-]: the ratio limits less two end-stop widths each side."""
+    """Ratio range of the OCP [-]: the ratio limits less two end-stop widths each side.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    """
     i_min, i_max = params.variator.ratio_limits
     margin = 2.0 * params.variator.ratio_stop_width
     return float(i_min + margin), float(i_max - margin)
@@ -332,7 +399,17 @@ def ratio_range(params: PassengerCar) -> tuple[float, float]:
 
 def clamping_ocp(params: PassengerCar, launch: str,
                  settings: ClampingOCPSettings | None = None) -> OCP:
-    """The clamping OCP of one window (see the module docstring)."""
+    """The clamping OCP of one window (see the module docstring).
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    settings : ClampingOCPSettings, optional
+        Settings of the OCP (default ``ClampingOCPSettings()``).
+    """
     s = settings or ClampingOCPSettings()
     model = clamping_prediction_model(params, launch, s)
     ocp = OCP(model, horizon=s.horizon, dt=s.dt, transcription=s.transcription,
@@ -376,7 +453,27 @@ class WindowStats:
     """One window's solve: start time [s], Ipopt status and iterations, wall time [s], cost
     [kJ], whether it was retried from the reference guess and whether the iterate was kept
     without Ipopt's success (``hit_limit``: an iteration or time limit with a feasible
-    iterate)."""
+    iterate).
+
+    Parameters
+    ----------
+    start : float
+        Start time of the window [s].
+    status : str
+        Ipopt's return status.
+    iterations : int
+        Ipopt iterations.
+    wall_time : float
+        Wall time of the solve [s].
+    cost : float
+        Optimal cost of the window [kJ].
+    success : bool
+        Whether Ipopt reported success.
+    retried : bool
+        Whether the window was solved again from the reference guess.
+    hit_limit : bool
+        Whether the iterate was kept at an iteration or time limit (feasible, no success).
+    """
 
     start: float
     status: str
@@ -404,14 +501,14 @@ class ClampingOCPResult:
         Prediction-model outputs per sample at ``(x_k, u_k)`` (``M`` values): forces [N],
         losses [W], torque ratios, traction usages, ...
     reference_ratio : numpy.ndarray
-        The reference run's ratio at the nodes.
+        The reference run's ratio at the nodes [-].
     energies_kj : dict
         Predicted pump, slip and torque-loss energy and their sum (``total``) [kJ].
     max_torque_ratio : dict
         Largest ``|primary_torque_ratio|``, ``|secondary_torque_ratio|`` and traction
         usages over the samples 1..M-1 (sample 0 is the cycle's given start).
     max_ratio_deviation : float
-        Largest ``|ratio - target|`` over the nodes 1..M (the target: the reference run's
+        Largest ``|ratio - target|`` over the nodes 1..M [-] (the target: the reference run's
         ratio inside :func:`ratio_range`).
     windows : list of WindowStats
     n_variables, n_constraints : int
@@ -419,6 +516,8 @@ class ClampingOCPResult:
     build_time, wall_time : float
         NLP build time and total wall time of the solves [s].
     settings : ClampingOCPSettings
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device of the problem.
     """
 
     t: np.ndarray
@@ -794,7 +893,19 @@ def ocp_size_and_time(launch: str = "torque_converter", cycle: DriveCycle | str 
                       params: PassengerCar | None = None) -> dict[str, Any]:
     """Size of one window's NLP, Ipopt iterations and wall times of the whole cycle OCP
     (for ``benchmarks/bench_clamping.py``): the result's :meth:`~ClampingOCPResult.summary`
-    plus the reference run's wall time [s]."""
+    plus the reference run's wall time [s].
+
+    Parameters
+    ----------
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one (:func:`cvt_casadi.cycles.load`).
+    settings : ClampingOCPSettings, optional
+        Settings of the OCP (default ``ClampingOCPSettings()``).
+    params : PassengerCar, optional
+        The car's parameter sets (default: :func:`cvt_casadi.presets.passenger_car`).
+    """
     from cvt_casadi import presets
 
     check_launch(launch)
@@ -812,7 +923,23 @@ def replay(powertrain: Powertrain, result: ClampingOCPResult,
            model: Any = None, guard: int = 0) -> Any:
     """The OCP's secondary force schedule in the full closed loop
     (``BaselineSettings(clamping_strategy="schedule")``: the ratio PI and its downshift
-    assist stay, the primary floor is the margin's capacity requirement) over ``cycle``."""
+    assist stay, the primary floor is the margin's capacity requirement) over ``cycle``.
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    result : ClampingOCPResult
+        The cycle OCP's optimum (:func:`optimal_cycle_clamping`).
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one (:func:`cvt_casadi.cycles.load`).
+    output_step : float
+        Spacing of the output grid [s].
+    model : Model, optional
+        The closed loop to run (default: built from ``powertrain`` with the schedule strategy).
+    guard : int
+        Samples before and after each sample whose largest force is scheduled (0: none).
+    """
     from .closed_loop import BaselineSettings, closed_loop_with_kpis, run_cycle
 
     if powertrain.launch != result.launch:
@@ -831,7 +958,21 @@ def replay_kpis(powertrain: Powertrain, result: ClampingOCPResult,
                 cycle: DriveCycle | str = "wltc_class3b", *,
                 output_step: float = 0.05, guard: int = 0) -> dict[str, float]:
     """The issue's table row of the replay (:data:`~controllers.kpi.CLAMPING_KPIS` of
-    :func:`controllers.kpi.cycle_kpis`) and its wall time ``replay_wall_s`` [s]."""
+    :func:`controllers.kpi.cycle_kpis`) and its wall time ``replay_wall_s`` [s].
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    result : ClampingOCPResult
+        The cycle OCP's optimum (:func:`optimal_cycle_clamping`).
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one (:func:`cvt_casadi.cycles.load`).
+    output_step : float
+        Spacing of the output grid [s].
+    guard : int
+        Samples before and after each sample whose largest force is scheduled (0: none).
+    """
     from .kpi import CLAMPING_KPIS, cycle_kpis
 
     t0 = time.perf_counter()
@@ -847,7 +988,21 @@ def benchmark_figures(params: PassengerCar, launch: str = "torque_converter", *,
     """The OCP's figures for ``benchmarks/bench_clamping.py`` on ``cycle`` (its first
     ``t_end`` seconds if given): NLP size of one window (``ocp_variables``,
     ``ocp_constraints``), Ipopt iterations, windows failed / retried / kept at a limit, the
-    build, solve and reference-run wall times (``ocp_wall_s``: build + solves) [s]."""
+    build, solve and reference-run wall times (``ocp_wall_s``: build + solves) [s].
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    t_end : float, optional
+        End time [s] (default: the whole cycle).
+    cycle : str
+        Name of a stored drive cycle.
+    settings : ClampingOCPSettings, optional
+        Settings of the OCP (default ``ClampingOCPSettings()``).
+    """
     from cvt_casadi import cycles
 
     check_launch(launch)

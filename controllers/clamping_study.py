@@ -31,7 +31,25 @@ def run_strategy(params: PassengerCar, launch: str, settings: BaselineSettings,
                  cycle: Any = "wltc_class3b", *, t_end: float | None = None,
                  output_step: float = 0.05, inputs: dict | None = None) -> dict[str, float]:
     """KPIs (:func:`controllers.kpi.cycle_kpis`) of one closed-loop run, with
-    ``pump_and_variator_loss_kj`` and the wall time of build and run."""
+    ``pump_and_variator_loss_kj`` and the wall time of build and run.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    settings : BaselineSettings
+        Settings of the closed loop.
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one.
+    t_end : float, optional
+        End time [s] (default: the whole cycle).
+    output_step : float
+        Spacing of the output grid [s].
+    inputs : dict, optional
+        Extra inputs of the closed loop by name (:func:`controllers.closed_loop.run_cycle`).
+    """
     import time
 
     powertrain = Powertrain(params, launch)
@@ -54,6 +72,22 @@ def compare_strategies(params: PassengerCar, launch: str, cycle: Any = "wltc_cla
     Returns ``{row: kpis}`` with rows ``"safety_factor"`` and ``"optimal"`` (and
     ``"optimal_traction_peak"`` if asked), each with ``*_vs_safety_factor`` ratios of the
     mean secondary force and of the pump + variator loss energy.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one.
+    t_end : float, optional
+        End time [s] (default: the whole cycle).
+    output_step : float
+        Spacing of the output grid [s].
+    margin_kinds : tuple of str
+        Margin kinds of the optimal strategy, one row each (``"capacity"``,
+        ``"traction_peak"``).
     """
     rows = {"safety_factor": BaselineSettings()}
     for kind in margin_kinds:
@@ -79,6 +113,24 @@ def sensitivity(params: PassengerCar, launch: str, field: str, values: tuple[flo
 
     ``field``: ``"margin"`` (:class:`~controllers.optimal_clamping.OptimalClampingSettings`)
     or a field of :class:`~controllers.lean_clamping.OptimalClampingLoop`.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    field : str
+        The setting moved: ``"margin"`` or a field of
+        :class:`~controllers.lean_clamping.OptimalClampingLoop`.
+    values : tuple of float
+        Its values [SI].
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one.
+    t_end : float, optional
+        End time [s] (default: the whole cycle).
+    output_step : float
+        Spacing of the output grid [s].
     """
     loop_fields = {f.name for f in dataclasses.fields(OptimalClampingLoop)}
     if field != "margin" and field not in loop_fields:

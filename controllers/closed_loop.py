@@ -102,6 +102,38 @@ class BaselineSettings:
     rate) or ``"lqr"`` (the ratio and integral gains of a continuous LQR designed on the
     variator at 10 kW (:func:`controllers.sampled.design_lqr`), scheduled over the ratio and
     scaled with the primary speed like the PI).
+
+    Parameters
+    ----------
+    ratio_law : {"pi", "fuzzy", "lqr"}
+        Ratio controller.
+    driver : DriverGains
+        Gains of the driver model.
+    strategy : StrategySettings
+        Target-ratio strategy (optimal operating line).
+    ratio : RatioPIGains
+        Gains of the PI ratio controller.
+    clamping : ClampingSettings
+        Safety-factor clamping.
+    lockup : LockupSettings
+        Lock-up logic thresholds.
+    engine : EngineControlSettings
+        Engine torque control settings.
+    fuzzy : FuzzyRatioSettings
+        Fuzzy ratio controller (``ratio_law="fuzzy"``).
+    fuzzy_force_span : float
+        Primary-force span of the fuzzy output [N].
+    fuzzy_rate_filter : float
+        Time constant of the error-rate filter [s].
+    lqr_schedule : tuple of float
+        Design ratios of the scheduled LQR [-].
+    clamping_strategy : str
+        One of :data:`CLAMPING_STRATEGIES`.
+    optimal_clamping : OptimalClampingSettings
+        Margin of the minimal-loss map (``"optimal"``) and of the primary floor
+        (``"optimal"``, ``"schedule"``).
+    optimal_loop : OptimalClampingLoop
+        The causal minimal-loss strategy's settings.
     """
 
     ratio_law: str = "pi"
@@ -213,7 +245,15 @@ def _replace_setting(settings: Any, **changes: float) -> Any:
 
 def baseline_controller(powertrain: Powertrain, settings: BaselineSettings | None = None
                         ) -> Model:
-    """The baseline controller as a Model (inputs: references and ``measured_*`` signals)."""
+    """The baseline controller as a Model (inputs: references and ``measured_*`` signals).
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    settings : BaselineSettings, optional
+        Settings of the controller (default ``BaselineSettings()``).
+    """
     s = settings or BaselineSettings()
     c, launch = powertrain.params, powertrain.launch
     vpar, hyd, eng = c.variator, c.hydraulics, c.engine
@@ -439,7 +479,17 @@ def baseline_closed_loop(powertrain: Powertrain, settings: BaselineSettings | No
 
 def closed_loop_with_kpis(powertrain: Powertrain, settings: BaselineSettings | None = None,
                           *, external_pressure: bool = False) -> Model:
-    """:func:`baseline_closed_loop` with the integrals the KPIs and energy balance use."""
+    """:func:`baseline_closed_loop` with the integrals the KPIs and energy balance use.
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    settings : BaselineSettings, optional
+        Settings of the controller (default ``BaselineSettings()``).
+    external_pressure : bool
+        Leave the pressure commands as inputs (for an external sampled controller).
+    """
     from .kpi import with_kpi_integrals
 
     return with_kpi_integrals(
@@ -452,6 +502,11 @@ def reference_inputs(cycle: cycle_data.DriveCycle) -> dict[str, TimeSeries]:
 
     The acceleration is the central-difference derivative at the samples, linear between them
     (continuous, so the integrator never restarts on it).
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The drive cycle.
     """
     return {"reference_speed": TimeSeries(cycle.time, cycle.speed),
             "reference_acceleration": TimeSeries(cycle.time,
@@ -486,6 +541,12 @@ def run_cycle(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str, *,
     inputs : dict, optional
         Further inputs of the closed loop by name (numbers or TimeSeries), e.g.
         ``secondary_force_schedule`` with ``clamping_strategy="schedule"``.
+    settings : BaselineSettings, optional
+        Settings of the controller (default ``BaselineSettings()``).
+    rtol : float
+        Relative integrator tolerance [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
     """
     import warnings
 
@@ -540,16 +601,18 @@ def run_cycle_sampled(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str
         The valve controller.
     settings : BaselineSettings, optional
         Settings of the baseline (driver, strategy, ...).
-    output_step : float, optional
-        Keep every ``output_step / dt``-th sample (a whole multiple of ``dt``); None: all.
-    rtol, atol : float
-        Plant integrator tolerances.
     noise_std, delay_steps, progress
         As :func:`~controllers.sampled.stepwise.run_stepwise`.
     model : Model, optional
         A prebuilt plant (``closed_loop_with_kpis(..., external_pressure=True)``).
     grade : float or TimeSeries
         Road grade [rad] (an exogenous input, sampled at the sample times).
+    output_step : float, optional
+        Spacing of the output grid [s] (default: the controller's sample time).
+    rtol : float
+        Relative integrator tolerance [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
 
     Returns
     -------

@@ -31,6 +31,17 @@ def feedforward_force(reference_speed: Any, reference_acceleration: Any, params:
 
     ``(m + m_eq) a_ref + F_road(v_ref, grade)`` with the equivalent mass of the wheels and
     the secondary pulley (seed 001 eq. 65) and the road load of seed 001 eqs. 62-66.
+
+    Parameters
+    ----------
+    reference_speed : float or casadi expression
+        Reference vehicle speed [m/s].
+    reference_acceleration : float or casadi expression
+        Reference acceleration [m/s^2].
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    grade : float or casadi expression
+        Road grade angle [rad], positive uphill.
     """
     vp, dl = params.vehicle, params.driveline
     m_eq = driveline.equivalent_mass(dl.wheel_inertia, vp.wheel_radius,
@@ -42,7 +53,23 @@ def feedforward_force(reference_speed: Any, reference_acceleration: Any, params:
 
 def force_demand(reference_speed: Any, reference_acceleration: Any, vehicle_speed: Any,
                  error_integral: Any, params: PassengerCar, gains: DriverGains) -> Any:
-    """Wheel force demand [N]: feedforward + ``K_p e + K_i int(e)``, ``e = v_ref - v``."""
+    """Wheel force demand [N]: feedforward + ``K_p e + K_i int(e)``, ``e = v_ref - v``.
+
+    Parameters
+    ----------
+    reference_speed : float or casadi expression
+        Reference vehicle speed [m/s].
+    reference_acceleration : float or casadi expression
+        Reference acceleration [m/s^2].
+    vehicle_speed : float or casadi expression
+        Vehicle speed [m/s].
+    error_integral : float or casadi expression
+        Integral of the speed error ``int(v_ref - v) dt`` [m].
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    gains : DriverGains
+        Feedback gains of the driver.
+    """
     error = reference_speed - vehicle_speed
     return (gains.feedforward_fraction
             * feedforward_force(reference_speed, reference_acceleration, params)

@@ -79,6 +79,11 @@ def diagonal_rule_table(n_terms: int) -> tuple[tuple[int, ...], ...]:
                 ZE    NB  NS  ZE  PS  PB
                 PS    NS  ZE  PS  PB  PB
                 PB    ZE  PS  PB  PB  PB
+
+    Parameters
+    ----------
+    n_terms : int
+        Number of linguistic terms per input (odd).
     """
     n = int(n_terms)
     m = (n - 1) // 2
@@ -203,10 +208,10 @@ def memberships(x: Any, settings: FuzzyRatioSettings) -> list[Any]:
 
     Parameters
     ----------
-    x : float, numpy.ndarray or casadi SX/MX
-        Input on the normalised universe (1 = the universe edge).
     settings : FuzzyRatioSettings
         Number of terms and width.
+    x : float, numpy.ndarray or casadi SX/MX
+        Input on the normalised universe [-] (1 = the universe edge).
 
     Returns
     -------
@@ -265,12 +270,28 @@ def fuzzy_output(error: Any, error_rate: Any, settings: FuzzyRatioSettings) -> A
 
 
 def duty_cycle(error: Any, error_rate: Any, settings: FuzzyRatioSettings) -> Any:
-    """Duty cycle of the ratio control valve ``(1 + u) / 2`` in ``[0, 1]`` [-]; 0.5 = hold."""
+    """Duty cycle of the ratio control valve ``(1 + u) / 2`` in ``[0, 1]`` [-]; 0.5 = hold.
+
+    Parameters
+    ----------
+    error : float, numpy.ndarray or casadi SX/MX
+        Ratio error ``e = i_target - i`` [-].
+    error_rate : float, numpy.ndarray or casadi SX/MX
+        Its rate of change ``de/dt`` [1/s].
+    settings : FuzzyRatioSettings
+        Controller settings.
+    """
     return 0.5 * (1.0 + fuzzy_output(error, error_rate, settings))
 
 
 def fuzzy_function(settings: FuzzyRatioSettings) -> cs.Function:
-    """CasADi Function ``(error [-], error_rate [1/s]) -> u [-]`` of :func:`fuzzy_output` (SX)."""
+    """CasADi Function ``(error [-], error_rate [1/s]) -> u [-]`` of :func:`fuzzy_output` (SX).
+
+    Parameters
+    ----------
+    settings : FuzzyRatioSettings
+        Controller settings.
+    """
     e = cs.SX.sym("error")
     de = cs.SX.sym("error_rate")
     return cs.Function("fuzzy_ratio", [e, de], [fuzzy_output(e, de, settings)],
@@ -282,6 +303,11 @@ def small_signal_gains(settings: FuzzyRatioSettings) -> tuple[float, float]:
 
     They are the equivalent PD gains of the controller for small errors (normalised command
     per unit ratio error, and per unit error rate).
+
+    Parameters
+    ----------
+    settings : FuzzyRatioSettings
+        Controller settings.
     """
     f = fuzzy_function(settings)
     e, de = cs.SX.sym("e"), cs.SX.sym("de")
@@ -291,7 +317,17 @@ def small_signal_gains(settings: FuzzyRatioSettings) -> tuple[float, float]:
 
 
 def surface(settings: FuzzyRatioSettings, n: int = 41, span: float = 1.0):
-    """Grid ``(E [-], DE [1/s], U [-])`` of the output surface over ``span`` times the scales."""
+    """Grid ``(E [-], DE [1/s], U [-])`` of the output surface over ``span`` times the scales.
+
+    Parameters
+    ----------
+    settings : FuzzyRatioSettings
+        Controller settings.
+    n : int
+        Grid points per input.
+    span : float
+        Range as a multiple of the scales [-] (1 = the normalised universe).
+    """
 
     e = np.linspace(-span, span, n) * settings.error_scale
     de = np.linspace(-span, span, n) * settings.error_rate_scale
@@ -312,7 +348,7 @@ def plot_output_surface(settings: FuzzyRatioSettings, ax: Any = None, *, n: int 
     n : int
         Grid points per input.
     span : float
-        Plotted range as a multiple of the scales (1 = the normalised universe).
+        Plotted range as a multiple of the scales [-] (1 = the normalised universe).
 
     Returns
     -------
@@ -338,6 +374,15 @@ def plot_output_surface(settings: FuzzyRatioSettings, ax: Any = None, *, n: int 
 
 def plot_memberships(settings: FuzzyRatioSettings, ax: Any = None, *, span: float = 1.5) -> Any:
     """Gaussian membership functions on the normalised universe, one line per term.
+
+    Parameters
+    ----------
+    settings : FuzzyRatioSettings
+        Controller settings.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure is made if omitted.
+    span : float
+        Plotted range of the normalised universe [-].
 
     Returns
     -------

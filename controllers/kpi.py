@@ -31,12 +31,26 @@ _STATE_OF_SIGNAL = {signal: state for state, signal in KPI_INTEGRALS.items()}
 
 
 def energy_state(signal: str) -> str:
-    """Name of the integrator state that holds the time integral of ``signal``."""
+    """Name of the integrator state that holds the time integral of ``signal``.
+
+    Parameters
+    ----------
+    signal : str
+        A power signal name.
+    """
     return _STATE_OF_SIGNAL.get(signal, f"{signal}_energy")
 
 
 def with_kpi_integrals(model: Model, launch: str) -> Model:
-    """``model`` plus one integrator state per KPI signal and energy-balance term."""
+    """``model`` plus one integrator state per KPI signal and energy-balance term.
+
+    Parameters
+    ----------
+    model : Model
+        A closed loop of the Powertrain.
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device of the powertrain.
+    """
     terms = energy_balance_terms(launch)
     extra = {energy_state(name): name for name in terms["losses"] + terms["stored"]
              if name not in _STATE_OF_SIGNAL}
@@ -48,6 +62,13 @@ def energy_balance(res: SimResult, launch: str) -> dict[str, float]:
 
     Returns the terms, the residual and the residual relative to the positive engine work
     (``relative_residual``).
+
+    Parameters
+    ----------
+    res : SimResult
+        A simulation result.
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device of the powertrain.
     """
     terms = energy_balance_terms(launch)
     losses = {n: res.final(energy_state(n)) for n in terms["losses"]}
@@ -68,6 +89,11 @@ def time_above_capacity(res: SimResult) -> float:
     ``max(|primary_torque_ratio|, |secondary_torque_ratio|) > 1`` counts for the interval
     to the next sample.  The grid is the caller's (``run_cycle``'s ``output_step``, 1 s by
     default), so excursions shorter than a grid step may be missed or over-counted.
+
+    Parameters
+    ----------
+    res : SimResult
+        A simulation result.
     """
     worst = np.maximum(np.abs(res["primary_torque_ratio"]),
                        np.abs(res["secondary_torque_ratio"]))

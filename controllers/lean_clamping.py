@@ -75,6 +75,19 @@ def engagement_share(b: Any, loop: OptimalClampingLoop, command: Any, engine_spe
     the lock-in.  2e-4: the dry clutch's command is about to rise (the engine within about
     17 rad/s of the launch speed; at idle it is 1e-7), so the forces are up before the clutch
     grips.
+
+    Parameters
+    ----------
+    b : ModelBuilder or Assembly
+        The controller model being built.
+    loop : OptimalClampingLoop
+        Settings of the causal minimal-loss strategy.
+    command : casadi expression
+        Lock-up or clutch command [-], in ``[0, 1]``.
+    engine_speed : casadi expression
+        Measured engine speed [rad/s].
+    primary_speed : casadi expression
+        Measured primary speed [rad/s].
     """
     slipping = smooth_step(smooth_abs(engine_speed - primary_speed, 0.1) - loop.engagement_slip,
                            0.25 * loop.engagement_slip)
@@ -104,6 +117,24 @@ def lean_torque_estimates(b: Any, powertrain: Powertrain, loop: OptimalClampingL
     to at the throttle request (``heading_torque``, :func:`~cvt_casadi.components.engine.
     steady_torque`) in place of the measured one: the engine's torque lag (0.11 s) is longer
     than the secondary valve's (0.04 s), so a tip-in is clamped before its torque arrives.
+
+    Parameters
+    ----------
+    b : ModelBuilder or Assembly
+        The controller model being built.
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    loop : OptimalClampingLoop
+        Settings of the causal minimal-loss strategy.
+    meas : dict
+        Measured signals by name (``engine_speed``, ``secondary_speed``, ``engine_torque``,
+        ``pump_torque``, ``ratio``) [SI].
+    multiplication : casadi expression
+        Torque multiplication of the launch device [-].
+    shift_estimate : casadi expression
+        Shift rate of the shift law at the measured forces [1/s].
+    heading_torque : casadi expression
+        Engine torque at the throttle request [N m].
     """
     # the filters start at the plant's initial speeds (at 0 they would read a spurious
     # acceleration at t = 0)
@@ -142,7 +173,23 @@ def peak_hold(b: Any, name: str, value: Any, unit: str, nominal: float,
     ``loop.hold_release_time`` (a state ``name``): a clamping request that rises at once and
     is released slowly, so a torque that swings faster than the release (a torsional
     oscillation, a shock's rebound) is clamped at its peak instead of being followed (the
-    secondary force moves the ratio, and following it closes a loop through the shift)."""
+    secondary force moves the ratio, and following it closes a loop through the shift).
+
+    Parameters
+    ----------
+    b : ModelBuilder or Assembly
+        The controller model being built.
+    name : str
+        Name of the held state.
+    value : casadi expression
+        Signal to hold [SI].
+    unit : str
+        Its unit.
+    nominal : float
+        Nominal value of the state [SI].
+    loop : OptimalClampingLoop
+        Settings of the causal minimal-loss strategy.
+    """
     held = b.state(name, unit, nominal=nominal, start=0.0,
                    description=f"peak-hold of the {name.replace('_held', '')} request")
     up = smooth_max(value - held, 0.0, 1e-3 * nominal)
@@ -160,6 +207,27 @@ def optimal_secondary_force(powertrain: Powertrain, margin: OptimalClampingSetti
     ``engine_side``: the torque the launch device delivers, ``belt_side``: the belt torque,
     ``heading``: the delivered torque at the engine's target torque [N m]
     (:func:`lean_torque_estimates`; signed: the map knows coasting from driving).
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    margin : OptimalClampingSettings
+        Margin of the minimal-loss map.
+    loop : OptimalClampingLoop
+        Settings of the causal minimal-loss strategy.
+    engine_side : casadi expression
+        Torque the launch device delivers [N m] (signed).
+    belt_side : casadi expression
+        Belt torque [N m] (signed).
+    heading : casadi expression
+        Delivered torque at the engine's target torque [N m] (signed).
+    ratio : casadi expression
+        Measured geometric ratio [-].
+    w_p, w_s : casadi expression
+        Measured primary and secondary speed [rad/s].
+    f_p, f_s : casadi expression
+        Measured primary and secondary clamping force [N].
     """
     c = powertrain.params
     cmap = cached_clamping_map(c, powertrain.launch, margin)

@@ -40,6 +40,17 @@ def add_lockup_logic(b: ModelBuilder, speed_ratio: Any, vehicle_speed: Any,
     The discrete ``lockup_engaged`` state switches by events; the command follows it through
     a first-order apply-pressure ramp (state ``lockup_apply``), so the clutch torque never
     jumps.
+
+    Parameters
+    ----------
+    b : ModelBuilder
+        The controller model being built.
+    speed_ratio : casadi expression
+        Converter speed ratio ``SR = w_t / w_i`` [-].
+    vehicle_speed : casadi expression
+        Vehicle speed [m/s].
+    settings : LockupSettings
+        Lock and unlock thresholds.
     """
     engaged = b.state("lockup_engaged", "-", start=0.0,
                       description="1 while the lock-up clutch is commanded closed")

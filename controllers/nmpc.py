@@ -76,6 +76,65 @@ class RatioNMPCSettings:
     ``rate_weight`` on ``(dp/dt / (1 MPa/s))^2``, ``loss_weight`` on
     ``(P_pump + P_loss,var) / 1 kW``, ``soft_weight`` on a constraint violation (units of the
     signal's nominal).
+
+    Parameters
+    ----------
+    horizon : int
+        Number of intervals of the horizon.
+    dt : float
+        Sample time [s].
+    solver : {"ipopt", "sqp_rti", "fatrop"}
+        NLP solver (:class:`cvt_casadi.ocp.MPCStep`).
+    qpsol : str
+        QP solver of ``"sqp_rti"``.
+    hessian : {"gauss_newton", "exact"}
+        Hessian of the Lagrangian.
+    regularization : float
+        Regularisation of the Gauss-Newton Hessian [-].
+    transcription : {"multiple_shooting", "collocation"}
+        Transcription of the OCP.
+    method : {"rk4", "collocation", "cvodes"}
+        Step Function of multiple shooting.
+    substeps : int
+        Sub-steps per interval.
+    ratio_weight : float
+        Weight on ``(i - i_ref)^2`` per second [1/s].
+    terminal_weight : float
+        Weight on the ratio error at the horizon's end [-].
+    effort_weight : float
+        Weight on ``(p / 1 MPa)^2`` per second [1/s].
+    rate_weight : float
+        Weight on ``(dp/dt / (1 MPa/s))^2`` per second [1/s].
+    loss_weight : float
+        Weight on ``(P_pump + P_loss,var) / 1 kW`` per second [1/s].
+    soft_weight : float
+        Weight on a constraint violation per second [1/s] (units of the signal's nominal).
+    capacity_margin : float
+        Margin on the torque capacity of both pulleys [-], ``>= 1``.
+    pressure_rate : float
+        Bound on the pressure-command rate [Pa/s].
+    max_shift_rate : float
+        Soft bound on ``|di/dt|`` [1/s].
+    shift_rate_lag : float
+        Lag of the inertia shift rate in the prediction model [s].
+    delay_steps : int
+        Actuator delay the controller compensates, in samples.
+    max_engine_speed_fraction : float
+        Upper bound of the engine speed as a fraction of ``max_speed`` [-].
+    preview : {"future", "hold"}
+        Reference preview: the known future reference, or the present target held.
+    max_iter : int
+        Iteration limit of the solver per sample.
+    time_limit : float
+        Ipopt's time limit per sample [s].
+    jit : bool
+        Compile the NLP's Functions with the system C compiler.
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device of the prediction model.
+    min_secondary_speed : float
+        Secondary speed above which the NMPC acts on a drive cycle [rad/s].
+    prediction_shift_law : str
+        Shift law of the prediction model when the car's is the CMM table.
     """
 
     horizon: int = 20
@@ -137,7 +196,15 @@ CYCLE_SETTINGS = RatioNMPCSettings(dt=0.1, horizon=8, substeps=8, delay_steps=0,
 def torque_ratio_window(params: PassengerCar, margin: float) -> tuple[float, float]:
     """Admissible torque ratio at both pulleys: ``|tau| <= 1 / margin``, and with the CMM shift
     law inside the table's torque-ratio range less 0.02 (the table is clamped beyond it, a kink
-    that stalls Newton steps; its range, -0.5..0.8, is inside the gross-slip limits)."""
+    that stalls Newton steps; its range, -0.5..0.8, is inside the gross-slip limits).
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    margin : float
+        Capacity margin [-], ``>= 1``.
+    """
     low, high = -1.0 / margin, 1.0 / margin
     if params.variator.shift_law in CMM_LAWS:
         from cvt_casadi.components.variator_cmm_table import TORQUE_RATIO_GRID
@@ -148,7 +215,17 @@ def torque_ratio_window(params: PassengerCar, margin: float) -> tuple[float, flo
 
 def ratio_ocp(params: PassengerCar, settings: RatioNMPCSettings | None = None,
               symbolic: tuple[str, ...] = ()) -> OCP:
-    """The ratio-tracking OCP on the prediction model (see the module docstring)."""
+    """The ratio-tracking OCP on the prediction model (see the module docstring).
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    settings : RatioNMPCSettings, optional
+        Settings (default ``RatioNMPCSettings()``).
+    symbolic : tuple of str
+        Car parameters that stay symbolic in the prediction model (model mismatch studies).
+    """
     s = settings or RatioNMPCSettings()
     if params.variator.shift_law == "cmm" and s.prediction_shift_law != "cmm":
         params = params.replace(variator=params.variator.replace(
@@ -183,7 +260,21 @@ def fallback_pressures(params: PassengerCar, ratio: float, primary_speed: float,
                        secondary_speed: float, input_torque: float,
                        clamping: ClampingSettings | None = None) -> np.ndarray:
     """Safe pressures that hold the ratio: ``F_s`` of the safety-factor law (the weaker pulley)
-    and ``F_p = kappa(i, tau) F_s`` [Pa], from the components' formulas."""
+    and ``F_p = kappa(i, tau) F_s`` [Pa], from the components' formulas.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    ratio : float
+        Geometric ratio [-].
+    primary_speed, secondary_speed : float
+        Pulley speeds [rad/s].
+    input_torque : float
+        Torque on the primary shaft [N m].
+    clamping : ClampingSettings, optional
+        Safety-factor clamping (default ``ClampingSettings()``).
+    """
     c = params
     v, h = c.variator, c.hydraulics
     settings = clamping or ClampingSettings()
@@ -434,7 +525,25 @@ def example_step_arguments(ctrl: RatioNMPC, *, ratio: float = 1.0, pressure: flo
     operating point with constant previews (ratio [-], both pressures and commands [Pa],
     wheel speed [rad/s], engine speed [rad/s], input torque [N m], reference ratio [-]), and
     the NLP parameter vector ``P`` they make: for tests and benchmarks of the step Function
-    (e.g. its generated C)."""
+    (e.g. its generated C).
+
+    Parameters
+    ----------
+    ctrl : RatioNMPC
+        The controller.
+    ratio : float
+        Geometric ratio of the state [-].
+    pressure : float
+        Both cylinder pressures and commands [Pa].
+    reference_ratio : float
+        Previewed reference ratio [-].
+    wheel_speed : float
+        Previewed wheel speed [rad/s].
+    engine_speed : float
+        Engine speed [rad/s].
+    input_torque : float
+        Previewed input torque [N m].
+    """
     nlp, m = ctrl.mpc.nlp, ctrl.model
     x0 = m.vector("state", {"ratio": ratio, "primary_pressure": pressure,
                             "secondary_pressure": pressure})

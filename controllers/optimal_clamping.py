@@ -152,6 +152,22 @@ class SteadySolution:
     every point (4000 of 4000 on the torque-converter map); where it stops at its iteration
     limit on a feasible point (the CMM table's clamped edge at ``tau = 0.78`` is a kink in
     ``kappa``), the point counts as a success with a near-optimal force.
+
+    Parameters
+    ----------
+    condition : dict of str to numpy.ndarray
+        The operating conditions: torque [N m], ratio [-], primary speed [rad/s], shift rate
+        [1/s].
+    primary_force, secondary_force : numpy.ndarray
+        Minimal-loss clamping forces [N].
+    terms : dict of str to numpy.ndarray
+        Loss terms ``pump_power``, ``slip_loss``, ``torque_loss`` [W].
+    success : numpy.ndarray
+        Mask [-]: True where every constraint holds.
+    iterations : numpy.ndarray, optional
+        Ipopt iterations per point [-].
+    wall_time : float
+        Wall-clock time of the solves [s].
     """
 
     condition: dict[str, np.ndarray]

@@ -50,6 +50,19 @@ def shift_sensitivity(ratio: Any, primary_force: Any, secondary_force: Any, torq
     Taken from the component's formula by automatic differentiation (not re-derived): the
     Ide gain ``k`` for ``shift_law="ide"``, ``k_c / (F_p + F_0)`` for ``"cmm_creep"`` and
     ``k_c(i, tau) / (F_p + F_0)`` with the creep gain of the CMM table for ``"cmm"``.
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio [-].
+    primary_force : float, array or casadi expression
+        Primary clamping force [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force [N].
+    torque_ratio : float, array or casadi expression
+        Torque ratio ``tau`` [-].
+    variator : VariatorParams
+        Variator parameters.
     """
     out = _sensitivity_function(variator)(ratio, primary_force, secondary_force, torque_ratio)
     return float(out) if isinstance(out, cs.DM) else out
@@ -64,6 +77,23 @@ def proportional_force_gain(primary_speed: Any, variator: VariatorParams,
     ``s`` is :func:`shift_sensitivity` at the operating point given by the keywords (the
     Ide law's ``s = k`` does not depend on it; the creep law's does: pass the equilibrium
     force); ``|w_p|`` is smoothed with ``gains.speed_floor``.
+
+    Parameters
+    ----------
+    primary_speed : float, array or casadi expression
+        Primary speed [rad/s].
+    variator : VariatorParams
+        Variator parameters.
+    gains : RatioPIGains
+        PI gains (bandwidth, integral corner).
+    ratio : float, array or casadi expression
+        Geometric ratio [-].
+    primary_force : float, array or casadi expression
+        Primary clamping force [N].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force [N].
+    torque_ratio : float, array or casadi expression
+        Torque ratio ``tau`` [-].
     """
     speed = smooth_abs(primary_speed, gains.speed_floor)
     sensitivity = shift_sensitivity(ratio, primary_force, secondary_force, torque_ratio,
@@ -77,6 +107,21 @@ def primary_force_command(ratio_target: Any, ratio: Any, error_integral: Any,
 
     ``gain`` is :func:`proportional_force_gain` [N].  A positive error (ratio too low:
     downshift wanted) lowers the primary force.
+
+    Parameters
+    ----------
+    ratio_target : float or casadi expression
+        Target ratio [-].
+    ratio : float, array or casadi expression
+        Geometric ratio [-].
+    error_integral : float or casadi expression
+        Integral of the ratio error [s].
+    equilibrium_force : float or casadi expression
+        Feedforward force ``kappa F_s`` [N].
+    gain : float or casadi expression
+        Force per unit ratio error [N] (:func:`proportional_force_gain`).
+    gains : RatioPIGains
+        PI gains (bandwidth, integral corner).
     """
     error = ratio_target - ratio
     return equilibrium_force - gain * (error + gains.integral_corner * error_integral)
@@ -84,7 +129,15 @@ def primary_force_command(ratio_target: Any, ratio: Any, error_integral: Any,
 
 def primary_radius(ratio: Any, variator: VariatorParams) -> Any:
     """Primary running radius ``R_p(i)`` [m] of the variator geometry (computed once per
-    controller and passed to the formulas below)."""
+    controller and passed to the formulas below).
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio [-].
+    variator : VariatorParams
+        Variator parameters.
+    """
     from cvt_casadi import geometry
 
     r_p, _ = geometry.radii_from_ratio(ratio, variator.belt_length, variator.center_distance)
@@ -94,11 +147,35 @@ def primary_radius(ratio: Any, variator: VariatorParams) -> Any:
 def torque_ratio(primary_torque: Any, secondary_force: Any, radius: Any,
                  variator: VariatorParams) -> Any:
     """``tau = T_p / T_p,max`` [-] from a torque estimate [N m], the secondary force [N] and
-    the primary radius [m] (:func:`primary_radius`)."""
+    the primary radius [m] (:func:`primary_radius`).
+
+    Parameters
+    ----------
+    primary_torque : float, array or casadi expression
+        Torque estimate on the primary [N m].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force [N].
+    radius : float, array or casadi expression
+        Primary running radius [m].
+    variator : VariatorParams
+        Variator parameters.
+    """
     return primary_torque / var.torque_capacity(secondary_force, radius, variator)
 
 
 def equilibrium_force(ratio: Any, tau: Any, secondary_force: Any,
                       variator: VariatorParams) -> Any:
-    """Feedforward ``kappa(i, tau) F_s`` [N] from the variator's thrust-ratio formula."""
+    """Feedforward ``kappa(i, tau) F_s`` [N] from the variator's thrust-ratio formula.
+
+    Parameters
+    ----------
+    ratio : float, array or casadi expression
+        Geometric ratio [-].
+    tau : float, array or casadi expression
+        Torque ratio [-].
+    secondary_force : float, array or casadi expression
+        Secondary clamping force [N].
+    variator : VariatorParams
+        Variator parameters.
+    """
     return var.thrust_ratio(ratio, tau, variator) * secondary_force

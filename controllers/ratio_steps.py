@@ -38,7 +38,13 @@ NOISE = {"ratio": 0.003, "primary_pressure": 2e4, "secondary_pressure": 2e4,
 
 def dyno_car(params: PassengerCar) -> tuple[Any, Any]:
     """The car on the dynamometer (friction coefficient symbolic) and its start point at
-    ratio 1 (an :class:`~cvt_casadi.linearize.OperatingPoint`)."""
+    ratio 1 (an :class:`~cvt_casadi.linearize.OperatingPoint`).
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    """
     car = Powertrain(params, "torque_converter", initial_speed=SPEED, initial_ratio=1.0,
                      road="dyno", symbolic=("variator.friction_coefficient",)).model
     w_s = SPEED / params.vehicle.wheel_radius * params.driveline.final_drive_ratio
@@ -49,7 +55,17 @@ def dyno_car(params: PassengerCar) -> tuple[Any, Any]:
 
 
 def classical_controllers(params: PassengerCar, car: Any, dt: float) -> dict[str, Any]:
-    """PI, fuzzy, LQR and gain-scheduled LQR on the primary valve, as sampled controllers."""
+    """PI, fuzzy, LQR and gain-scheduled LQR on the primary valve, as sampled controllers.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    car : Model
+        The car on the dynamometer (:func:`dyno_car`).
+    dt : float
+        Sample time [s].
+    """
     from .pi import RatioPIGains
     from .sampled import (
         as_sampled,
@@ -82,7 +98,27 @@ def run_ratio_steps(car: Any, start: Any, controller: Any, *, t_end: float = RUN
                     noise: Mapping[str, float] | None = None, delay_steps: int = 1,
                     friction_coefficient: float = 0.09, seed: int = 0) -> SimResult:
     """One controller on the step sequence (noise on the signals it measures, actuator delay,
-    the plant's friction coefficient)."""
+    the plant's friction coefficient).
+
+    Parameters
+    ----------
+    car : Model
+        The car on the dynamometer (:func:`dyno_car`).
+    start : OperatingPoint
+        Start point (:func:`dyno_car`).
+    controller : SampledController
+        The controller under test.
+    t_end : float
+        End time [s].
+    noise : mapping of str to float, optional
+        Standard deviation of the noise on each measured signal [SI] (default :data:`NOISE`).
+    delay_steps : int
+        Actuator delay in samples.
+    friction_coefficient : float
+        Friction coefficient of the plant [-].
+    seed : int
+        Seed of the noise.
+    """
     from .sampled import run_stepwise
 
     noise = NOISE if noise is None else noise
@@ -94,7 +130,15 @@ def run_ratio_steps(car: Any, start: Any, controller: Any, *, t_end: float = RUN
 
 
 def ratio_step_kpis(res: SimResult, *, preview: float = 0.0) -> dict[str, float]:
-    """KPIs of one ratio-step run (see the module docstring)."""
+    """KPIs of one ratio-step run (see the module docstring).
+
+    Parameters
+    ----------
+    res : SimResult
+        A simulation result.
+    preview : float
+        Preview horizon of the controller [s] (:func:`controllers.sampled.metrics.step_metrics`).
+    """
     dt = float(res.t[1] - res.t[0])
     steps = metrics.step_metrics(res, band=0.05, preview=preview)
     whole = metrics.run_metrics(res)

@@ -37,6 +37,11 @@ CLAMPING_CHOICES = ("safety_factor", "optimal")
 class CycleController:
     """A named way to drive a cycle.
 
+    Parameters
+    ----------
+    clamping_choices : tuple of str
+        Clamping strategies the entry supports.
+
     Attributes
     ----------
     name : str
@@ -115,7 +120,13 @@ CYCLE_CONTROLLERS["nmpc"] = _nmpc()
 
 
 def cycle_controller(name: str) -> CycleController:
-    """The entry named ``name``; ``ValueError`` listing the known names otherwise."""
+    """The entry named ``name``; ``ValueError`` listing the known names otherwise.
+
+    Parameters
+    ----------
+    name : str
+        Entry name.
+    """
     try:
         return CYCLE_CONTROLLERS[name]
     except KeyError:

@@ -17,7 +17,13 @@ SLIP_AXIS_MIN_RANGE = (-1.0, 3.0)
 
 def slip_axis_limits(slip_percent: np.ndarray) -> tuple[float, float]:
     """Slip axis limits [%]: at least :data:`SLIP_AXIS_MIN_RANGE`, widened to show every
-    finite sample (the KPI table's maximum slip is never clipped), with a 5 % margin."""
+    finite sample (the KPI table's maximum slip is never clipped), with a 5 % margin.
+
+    Parameters
+    ----------
+    slip_percent : numpy.ndarray
+        Variator slip [%].
+    """
     finite = np.asarray(slip_percent, dtype=float)
     finite = finite[np.isfinite(finite)]
     lo, hi = SLIP_AXIS_MIN_RANGE
@@ -32,6 +38,15 @@ def cycle_figures(res: SimResult, params: PassengerCar, title: str = "") -> dict
     """Speed trace, ratio, engine operating points on the BSFC map, slip, hydraulics.
 
     Returns ``{file_stem: matplotlib Figure}``.
+
+    Parameters
+    ----------
+    res : SimResult
+        A simulation result.
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    title : str
+        Title of the figures.
     """
     import matplotlib.pyplot as plt
 

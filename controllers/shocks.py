@@ -83,7 +83,33 @@ MAX_OUTPUT_STEP = 5e-3  #: s: coarsest grid that resolves a shock
 
 @dataclasses.dataclass(frozen=True)
 class ShockSpec:
-    """One shock: what ``size`` and ``duration`` mean, defaults and allowed ranges."""
+    """One shock: what ``size`` and ``duration`` mean, defaults and allowed ranges.
+
+    Parameters
+    ----------
+    name : str
+        Shock name.
+    size_meaning : str
+        What ``size`` is.
+    size_unit : str
+        Unit of ``size``.
+    size : float
+        Default size [SI] (in ``size_unit``).
+    size_range : tuple of float
+        Allowed sizes [SI].
+    duration : float
+        Default duration [s].
+    duration_range : tuple of float
+        Allowed durations [s].
+    speed : float
+        Default operating speed [m/s].
+    grade : float
+        Default operating grade [rad].
+    signal : str
+        The shock input as a signal of the run (for the figure).
+    parameter : str, optional
+        Tyre parameter changed during the shock (segmented run).
+    """
 
     name: str
     size_meaning: str
@@ -118,7 +144,13 @@ SHOCKS = tuple(SHOCK_SPECS)
 
 
 def strategy_settings(name: str) -> BaselineSettings:
-    """Baseline settings of a clamping strategy by name (:func:`strategies`)."""
+    """Baseline settings of a clamping strategy by name (:func:`strategies`).
+
+    Parameters
+    ----------
+    name : str
+        Strategy name (:func:`strategies`).
+    """
     table = strategies()
     if name not in table:
         raise ValueError(f"strategy = {name!r} is not allowed: must be one of {list(table)}")
@@ -166,7 +198,19 @@ def shock_model(powertrain: Powertrain, settings: BaselineSettings, speed: float
                 grade: float = 0.0) -> tuple[Powertrain, Model]:
     """The closed loop the shocks run on (cached): ``powertrain``'s parameters and launch
     device, rolling at ``speed`` [m/s] at the strategy's target ratio, the tyre parameters of
-    :data:`SHOCK_PARAMETERS` symbolic."""
+    :data:`SHOCK_PARAMETERS` symbolic.
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    settings : BaselineSettings
+        Settings of the controller.
+    speed : float
+        Operating speed [m/s].
+    grade : float
+        Operating grade [rad].
+    """
     symbolic = tuple(dict.fromkeys(powertrain.symbolic + SHOCK_PARAMETERS))
     ratio = _cruise_ratio(powertrain.params, settings, speed, grade)
     key: Any = (powertrain.params, powertrain.launch, symbolic, speed, ratio, settings)
@@ -222,8 +266,6 @@ def run_shock(name: str, powertrain: Powertrain, settings: BaselineSettings | No
         :data:`SHOCK_PARAMETERS` symbolic (:func:`shock_model`).
     settings : BaselineSettings, optional
         The controller (its ``clamping`` is the strategy under test).
-    size : float, optional
-        Size of the shock (:data:`SHOCK_SPECS`: meaning, unit, default, range).
     duration : float, optional
         Duration of the shock [s] (tip-in and kick-down: how long the demand is held, the
         run ends then; bump and patch: the hop or patch length, then 1.5 s of recovery).
@@ -236,8 +278,12 @@ def run_shock(name: str, powertrain: Powertrain, settings: BaselineSettings | No
     settle_time : float
         Length of the settling run at the operating state before the shock run [s],
         within [1, 30].
-    rtol, atol : float
-        Integrator tolerances.
+    size : float, optional
+        Shock size [SI] in the shock's ``size_unit`` (default: the spec's).
+    rtol : float
+        Relative integrator tolerance [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
 
     Returns
     -------
@@ -313,6 +359,11 @@ def shock_metrics(res: SimResult) -> dict[str, float]:
     (time with ``slip_margin < 0``: beyond the traction peak, left-point rule),
     ``min_slip_margin`` and ``peak_secondary_force_n``.
 
+    Parameters
+    ----------
+    res : SimResult
+        A shock run (:func:`run_shock`).
+
     Raises
     ------
     ValueError
@@ -364,6 +415,13 @@ def shock_figure(results: SimResult | Mapping[str, SimResult], title: str = "") 
     slip, both clamping forces, the engine and belt (primary) torques, the engine speed.
     ``results``: a SimResult or ``{label: SimResult}`` on the same shock.  Returns a
     matplotlib Figure.
+
+    Parameters
+    ----------
+    results : SimResult or mapping of str to SimResult
+        One run or several, by strategy.
+    title : str
+        Figure title.
     """
     import matplotlib.pyplot as plt
 
@@ -409,14 +467,32 @@ def compare(powertrain: Powertrain, shocks: Sequence[str] = SHOCKS,
             **kwargs: Any) -> dict[str, dict[str, dict[str, float]]]:
     """:func:`shock_metrics` of every shock under every strategy: ``{shock: {strategy:
     metrics}}`` (``settings``: ``{label: BaselineSettings}``, default :func:`strategies`;
-    ``kwargs`` go to :func:`run_shock`)."""
+    ``kwargs`` go to :func:`run_shock`).
+
+    Parameters
+    ----------
+    powertrain : Powertrain
+        The plant (its parameters and launch device).
+    shocks : sequence of str
+        Shock names.
+    settings : mapping of str to BaselineSettings, optional
+        Strategies by name (default :func:`strategies`).
+    kwargs
+        Passed to :func:`run_shock`.
+    """
     table = dict(settings or strategies())
     return {shock: {label: shock_metrics(run_shock(shock, powertrain, s, **kwargs))
                     for label, s in table.items()} for shock in shocks}
 
 
 def format_table(table: Mapping[str, Mapping[str, Mapping[str, float]]]) -> str:
-    """The :func:`compare` table as Markdown."""
+    """The :func:`compare` table as Markdown.
+
+    Parameters
+    ----------
+    table : mapping
+        The :func:`compare` table.
+    """
     lines = ["| shock | strategy | max tau_p | max tau_s | above capacity [ms] | "
              "macro-slip [ms] | slip energy [J] | max slip [%] | peak F_s [kN] |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -431,7 +507,13 @@ def format_table(table: Mapping[str, Mapping[str, Mapping[str, float]]]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m controllers.shocks [--launch ...] [--figures DIR] [--json FILE]``."""
+    """``python -m controllers.shocks [--launch ...] [--figures DIR] [--json FILE]``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Command-line arguments (default ``sys.argv[1:]``).
+    """
     import argparse
     import json
     from pathlib import Path

@@ -31,7 +31,17 @@ class StrategySettings(Parameters):
 
 def target_engine_speed(power_demand: Any, ool: OperatingLineSpeed,
                         settings: StrategySettings) -> Any:
-    """Engine speed on the optimal operating line for ``power_demand`` [W] -> [rad/s]."""
+    """Engine speed on the optimal operating line for ``power_demand`` [W] -> [rad/s].
+
+    Parameters
+    ----------
+    power_demand : float or casadi expression
+        Power demand [W].
+    ool : OperatingLineSpeed
+        The engine's optimal operating line.
+    settings : StrategySettings
+        Strategy settings.
+    """
     m = backend(power_demand)
     power = settings.power_margin * m.fmax(power_demand, 0.0)
     return smooth_clamp(ool(power), settings.min_engine_speed, settings.max_engine_speed,
@@ -40,7 +50,19 @@ def target_engine_speed(power_demand: Any, ool: OperatingLineSpeed,
 
 def target_ratio(engine_speed_target: Any, secondary_speed: Any,
                  ratio_limits: tuple[float, float], settings: StrategySettings) -> Any:
-    """Geometric ratio that puts the engine at ``engine_speed_target`` [-], within limits."""
+    """Geometric ratio that puts the engine at ``engine_speed_target`` [-], within limits.
+
+    Parameters
+    ----------
+    engine_speed_target : float or casadi expression
+        Target engine speed [rad/s].
+    secondary_speed : float or casadi expression
+        Secondary speed [rad/s].
+    ratio_limits : tuple of float
+        Admissible ratio range ``(i_min, i_max)`` [-].
+    settings : StrategySettings
+        Strategy settings.
+    """
     i_min, i_max = ratio_limits
     speed = smooth_abs(secondary_speed, settings.speed_width)
     return smooth_clamp(engine_speed_target / speed, i_min, i_max, settings.ratio_width)

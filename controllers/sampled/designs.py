@@ -51,6 +51,13 @@ def actuator_limits(actuated: Sequence[str], hydraulics: HydraulicsParams | None
     (:func:`cvt_casadi.components.hydraulics.pressure_command_limits`).  These are the
     only actuator limits of the library (the vocabulary bounds of the force signals are
     the physical ``F >= 0``), so controllers and optimisers read their lbu/ubu here.
+
+    Parameters
+    ----------
+    actuated : sequence of str
+        Names of the actuated plant inputs.
+    hydraulics : HydraulicsParams, optional
+        Hydraulics whose pressure range limits the actuated inputs (default: unlimited forces).
     """
     h = hydraulics or DEFAULT_HYDRAULICS
     command = pressure_command_limits(h)
@@ -74,6 +81,17 @@ def pi_controller(variator: VariatorParams, dt: float, gains: RatioPIGains | Non
     integrated with forward Euler at ``dt``; the command is clipped to the primary cylinder's
     force range (:func:`actuator_limits` of ``hydraulics``) and the integrator is pulled back
     by the clipped part.
+
+    Parameters
+    ----------
+    variator : VariatorParams
+        Variator parameters.
+    dt : float
+        Sample time [s].
+    gains : RatioPIGains, optional
+        PI gains (default ``RatioPIGains()``).
+    hydraulics : HydraulicsParams, optional
+        Hydraulics whose pressure range limits the actuated inputs (default: unlimited forces).
     """
     dt = check_dt(dt)
     g = gains or RatioPIGains()
@@ -106,6 +124,21 @@ def fuzzy_controller(variator: VariatorParams, dt: float, settings: Any = None, 
     ``u`` of :func:`controllers.fuzzy.fuzzy_output` (the valve duty about its hold value)
     moves the primary force from the thrust-ratio feedforward by ``-force_span u`` [N]
     (``u > 0``: ratio below target, less primary force downshifts).
+
+    Parameters
+    ----------
+    variator : VariatorParams
+        Variator parameters.
+    dt : float
+        Sample time [s].
+    settings : FuzzyRatioSettings, optional
+        Fuzzy controller settings (default ``FuzzyRatioSettings()``).
+    force_span : float
+        Primary-force span of the fuzzy output [N].
+    rate_filter : float
+        Time constant of the error-rate filter [s].
+    hydraulics : HydraulicsParams, optional
+        Hydraulics whose pressure range limits the actuated inputs (default: unlimited forces).
     """
     from ..fuzzy import FuzzyRatioSettings, fuzzy_function
 
@@ -131,7 +164,19 @@ def fuzzy_controller(variator: VariatorParams, dt: float, settings: Any = None, 
 
 @dataclasses.dataclass(frozen=True)
 class LQRDesign:
-    """An LQR-with-integral-action design at one operating point."""
+    """An LQR-with-integral-action design at one operating point.
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        The design point.
+    gain : numpy.ndarray
+        State-feedback gain [SI] (actuated inputs per state and integral).
+    closed_loop_poles : numpy.ndarray
+        Closed-loop poles [-] (discrete; [1/s] for a continuous design).
+    dt : float, optional
+        Sample time of the design [s] (None: continuous).
+    """
 
     op: OperatingPoint
     gain: np.ndarray  #: (nu, nx + 1): state deviations and the integrated ratio error
@@ -166,6 +211,27 @@ def design_lqr(plant: Model, ratio: float, dt: float | None, *, fixed: Mapping[s
     and ``control.lqr``; the poles are then continuous).  Weights: ``q_ratio`` on the ratio
     deviation, ``q_speed`` on every other state, ``q_integral`` on ``q`` and ``r_force``
     [1/N^2] on the force.
+
+    Parameters
+    ----------
+    plant : Model
+        The plant model.
+    ratio : float
+        Design ratio [-].
+    dt : float or None
+        Sample time [s] (None: continuous design).
+    fixed : mapping of str to float
+        Signals held at the operating points, by name [SI].
+    actuated : sequence of str
+        Names of the actuated plant inputs.
+    q_ratio : float
+        Weight on the ratio deviation [-].
+    q_integral : float
+        Weight on the integral state [1/s^2].
+    r_force : float
+        Weight on the force [1/N^2].
+    q_speed : float
+        Weight on every other state [SI].
     """
     import control
 
@@ -211,6 +277,19 @@ def lqr_controller(plant: Model, design: LQRDesign, dt: float,
                    hydraulics: HydraulicsParams | None = None) -> DiscreteController:
     """A single-point LQR: the design's operating point, shifted to the reference ratio.
 
+    Parameters
+    ----------
+    plant : Model
+        The plant model.
+    design : LQRDesign
+        The design (:func:`design_lqr`).
+    dt : float
+        Sample time [s].
+    actuated : sequence of str
+        Names of the actuated plant inputs.
+    hydraulics : HydraulicsParams, optional
+        Hydraulics whose pressure range limits the actuated inputs (default: unlimited forces).
+
     Raises
     ------
     ValueError
@@ -243,6 +322,23 @@ def gain_scheduled_lqr(plant: Model, ratios: Sequence[float], dt: float, *,
 
     The operating point (states and force) is interpolated over the reference ratio, the gain
     over the measured ratio (the schedule follows the plant).
+
+    Parameters
+    ----------
+    plant : Model
+        The plant model.
+    ratios : sequence of float
+        Design ratios [-].
+    dt : float
+        Sample time [s].
+    fixed : mapping of str to float
+        Signals held at the operating points, by name [SI].
+    actuated : sequence of str
+        Names of the actuated plant inputs.
+    hydraulics : HydraulicsParams, optional
+        Hydraulics whose pressure range limits the actuated inputs (default: unlimited forces).
+    weights : float
+        Weights of :func:`design_lqr` [SI].
     """
     ratios = np.sort(np.asarray(ratios, dtype=float))
     if ratios.size < 2:

@@ -40,7 +40,7 @@ class DiscreteController:
     state_names : tuple of str
         Names of its internal states ``xc``.
     initial_state : numpy.ndarray
-        ``xc`` at the first sample.
+        ``xc`` at the first sample [SI].
     step : casadi.Function
         ``(xc, y, r) -> (xc_next, u)``; ``r`` is the scalar reference.
     dt : float
@@ -57,6 +57,13 @@ class DiscreteController:
 
 
 def check_dt(dt: float) -> float:
+    """``dt`` as a float if it is finite and > 0; otherwise a ValueError naming it.
+
+    Parameters
+    ----------
+    dt : float
+        Sample time [s].
+    """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt = {dt!r} s is out of range: must be > 0")
     return float(dt)
@@ -90,8 +97,6 @@ def run(plant: Model, controller: DiscreteController, reference: Any, t_end: flo
         ODE plant.
     controller : DiscreteController
         Its ``dt`` is the sample time.
-    reference : float, array of samples or TimeSeries
-        Reference of the controller (e.g. the target ratio), sampled at ``k dt``.
     t_end : float
         Run length [s] (rounded to whole samples).
     x0 : mapping, optional
@@ -104,6 +109,12 @@ def run(plant: Model, controller: DiscreteController, reference: Any, t_end: flo
         Actuator delay in whole samples (>= 0).
     seed : int
         Noise seed (reproducible).
+    reference : float, array of samples or TimeSeries
+        Reference of the controller [SI] (e.g. the target ratio), sampled at ``k dt``.
+    rtol : float
+        Relative integrator tolerance [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
 
     Returns
     -------
@@ -222,6 +233,13 @@ def pressure_actuated(controller: DiscreteController, hydraulics: Any) -> Discre
     at the measured pulley speed (as a transmission control unit does), clipped to the valve's
     range ``[0, max_pressure]`` (below ``c w^2`` no force can be commanded).  The wrapped
     controller additionally measures ``primary_speed`` and ``secondary_speed``.
+
+    Parameters
+    ----------
+    controller : DiscreteController
+        A controller commanding clamping forces.
+    hydraulics : HydraulicsParams
+        Piston areas and pressure range of the valves.
     """
     from cvt_casadi.components.hydraulics import pressure_for_force
 

@@ -51,13 +51,13 @@ def step_metrics(res: SimResult, signal: str = "ratio", *, band: float = 0.02,
         Run with the signals ``"reference"`` and ``signal`` on the time grid ``res.t`` [s].
     signal : str
         Tracked signal (same unit as the reference).
-    band : float
-        Settling band as a fraction of the step size, ``0 < band < 1``.
     preview : float
         Preview horizon of the controller [s], ``>= 0`` and shorter than every segment
         followed by a step.  The last ``preview`` seconds before each next step are left out
         of that segment's overshoot and settling (the last segment has no next step and is
         evaluated to the end).
+    band : float
+        Settling band as a fraction of the step size [-], ``0 < band < 1``.
 
     Returns
     -------
@@ -118,6 +118,13 @@ def run_metrics(res: SimResult, signal: str = "ratio") -> dict[str, float]:
     The same sample-and-hold weights as :func:`step_metrics` over every sample, so ``iae``
     equals the lead-in's IAE plus the sum of the segments' ``iae`` and ``rms**2`` is the
     time-weighted mean of the segments' (and the lead-in's) ``rms**2``.
+
+    Parameters
+    ----------
+    res : SimResult
+        Run with the signals ``"reference"`` and ``signal``.
+    signal : str
+        Tracked signal.
     """
     t, ref, y = np.asarray(res.t), np.asarray(res["reference"]), np.asarray(res[signal])
     error = y - ref

@@ -47,6 +47,11 @@ PROGRESS_INTERVAL = 0.2
 class SampledController(Protocol):
     """What :func:`run_stepwise` drives: a discrete-time controller called once per sample.
 
+    Parameters
+    ----------
+    args, kwargs
+        Passed to :class:`typing.Protocol` (a protocol class is not instantiated).
+
     Attributes
     ----------
     name : str
@@ -136,6 +141,11 @@ def as_sampled(controller: DiscreteController) -> SampledController:
     sample (``preview_samples = 1``) and keeps the internal state ``xc`` between calls
     (:meth:`reset` restores ``controller.initial_state``); the current ``xc`` is its ``xc``
     attribute.
+
+    Parameters
+    ----------
+    controller : DiscreteController
+        The controller to wrap.
     """
     if not isinstance(controller, DiscreteController):
         raise TypeError(f"as_sampled: expected a DiscreteController; got "
@@ -149,6 +159,19 @@ class ControllerError(SimulationError):
     The original exception is the ``__cause__``; :attr:`partial` holds the closed loop up to
     the last complete sample before :attr:`time` (None at the first sample), :attr:`state` the
     plant states at :attr:`time`.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong.
+    time : float
+        Time of the failing sample [s].
+    state : mapping of str to float
+        Plant states at that time [SI].
+    solver_message : str
+        The controller's message.
+    partial : SimResult or None
+        The run up to that time.
     """
 
 
@@ -252,10 +275,6 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
         pass a plant made with other parameters.
     controller : SampledController
         Its ``dt`` is the sample time; ``reset()`` is called first.
-    reference : float, TimeSeries, callable or mapping of them
-        The references (a single one is named ``"reference"``): each sampled at
-        ``t_k + j dt``, ``j = 0 .. preview_samples - 1``; samples beyond ``t_end`` hold the
-        value at ``t_end``.
     t_end : float
         Run length [s] (rounded to whole samples), > dt.
     x0 : mapping, optional
@@ -270,8 +289,6 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
         sample ``k + delay_steps``.
     seed : int
         Noise seed (the same draws as :func:`~.harness.run`).
-    rtol, atol : float
-        Plant integrator tolerances.
     params : mapping, optional
         Values of the plant's symbolic parameters (e.g. a friction coefficient other than the
         controller's design value: parameter mismatch without rebuilding the plant).
@@ -281,6 +298,12 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
         sample.
     progress : callable, optional
         ``progress(t_reached, t_end)`` [s], at most every 0.2 s of wall time and at the end.
+    reference : float, TimeSeries, callable or mapping of them
+        The references [SI] (a single one is named ``"reference"``).
+    rtol : float
+        Relative integrator tolerance [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
 
     Returns
     -------
