@@ -133,7 +133,7 @@ class FuzzyRatioSettings(Parameters):
         default=None, metadata={"description": "output-singleton index per (error, rate) term"
                                                " pair; None = diagonal PD table"})
     output_singletons: tuple[float, ...] | None = dataclasses.field(
-        default=None, metadata={"description": "output value of each term in [-1, 1];"
+        default=None, metadata={"description": "output value of each term [-], in [-1, 1];"
                                                " None = evenly spaced"})
 
     def _check_relations(self) -> None:

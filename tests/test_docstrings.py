@@ -21,7 +21,8 @@ for a class, of the class docstring, where an ``Attributes`` section also counts
 fields of a dataclass).  Fields of a :class:`cvt_casadi.parameters.base.Parameters`
 dataclass declared with ``quantity(...)``, ``choice(...)`` or a ``description`` in the
 field's metadata are documented by that metadata (the API reference renders it as the
-class's Parameters section, ``docs/_ext/parameter_fields.py``).
+class's Parameters section, ``docs/_ext/parameter_fields.py``); rule 2 then applies to a
+field's ``description`` unless it is a ``quantity`` (unit declared) or a ``choice``.
 
 Rule 2, numeric parameters carry a unit
 ----------------------------------------
@@ -144,12 +145,16 @@ def sections(doc: str | None, titles: tuple[str, ...]) -> dict[str, str]:
     return {name: "\n".join(text) for name, text in entries.items()}
 
 
-def metadata_documented(cls: type) -> set[str]:
-    """Fields of a Parameters dataclass documented by their metadata (rule 1)."""
+def metadata_documented(cls: type) -> dict[str, str]:
+    """Fields of a Parameters dataclass documented by their metadata (rule 1), each with the
+    text rule 2 reads: ``""`` for a ``quantity`` (its unit is declared) or a ``choice``,
+    else the field's description."""
     if not (isinstance(cls, type) and issubclass(cls, Parameters)
             and dataclasses.is_dataclass(cls)):
-        return set()
-    return {f.name for f in dataclasses.fields(cls)
+        return {}
+    return {f.name: ("" if "unit" in f.metadata or "choices" in f.metadata
+                     else f.metadata["description"])
+            for f in dataclasses.fields(cls)
             if "unit" in f.metadata or "choices" in f.metadata or f.metadata.get("description")}
 
 
@@ -220,10 +225,13 @@ def problems(obj: object) -> list[str]:
         by_metadata = metadata_documented(obj)
     else:
         doc_entries = sections(obj.__doc__, _SECTION_TITLES[:2])
-        by_metadata = set()
+        by_metadata = {}
     out = []
     for p in params:
         if p.name in by_metadata:
+            text = by_metadata[p.name]
+            if text and is_numeric(p, f"{p.name} : \n{text}") and not has_unit(text):
+                out.append(f"{p.name}: numeric but no unit in brackets (field metadata)")
             continue
         entry = doc_entries.get(p.name)
         if entry is None:

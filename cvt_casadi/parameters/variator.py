@@ -39,7 +39,7 @@ class VariatorParams(Parameters):
     secondary_inertia: float = quantity("kg m^2", low=0.0,
                                         description="inertia on the secondary shaft")
     traction_anchor_ratios: tuple[float, float, float] = dataclasses.field(
-        metadata={"description": "geometric ratios (low, medium, overdrive) of the anchors"})
+        metadata={"description": "geometric ratios (low, medium, overdrive) of the anchors [-]"})
     traction_peaks: tuple[float, float, float] = dataclasses.field(
         metadata={"description": "peak traction coefficient at the anchor ratios [-]"})
     traction_peak_slips: tuple[float, float, float] = dataclasses.field(
