@@ -138,6 +138,15 @@ def wrap_laws(cos_psi: Any, sin_psi: Any, friction_coefficient: Any,
     ``p~ / kappa = Q / (2 (Q sin(b0) - mu cos(psi)))`` (2.27) and the axial force per unit
     side pressure ``cos(b0) + mu tan(b0) cos(psi) / Q``, with ``Q = sqrt(1 + tan^2(b0)
     cos^2(psi)) = 1 / cos(beta_s)``.  Floats, NumPy arrays or CasADi symbols.
+
+    Parameters
+    ----------
+    cos_psi, sin_psi : float, array or casadi expression
+        Direction cosines of the sliding velocity (radial, tangential) [-].
+    friction_coefficient : float or casadi expression
+        Coulomb friction coefficient ``mu`` [-].
+    sheave_half_angle : float
+        Sheave half-angle ``beta_0`` [rad].
     """
     mu, beta = friction_coefficient, sheave_half_angle
     q = sliding_plane_factor(cos_psi, beta)
@@ -151,6 +160,13 @@ def sliding_plane_factor(cos_psi: Any, sheave_half_angle: float) -> Any:
 
     The sliding speed in the sheave surface is ``Q`` times its projection on the belt plane;
     the friction's tangential share is ``sin(psi) / Q``.
+
+    Parameters
+    ----------
+    cos_psi : float, array or casadi expression
+        Radial direction cosine of the sliding velocity ``cos(psi)`` [-].
+    sheave_half_angle : float
+        Sheave half-angle ``beta_0`` [rad].
     """
     m = backend(cos_psi)
     return m.sqrt(1.0 + (math.tan(sheave_half_angle) * cos_psi) ** 2)
