@@ -220,5 +220,15 @@ def clamping_map(params: PassengerCar, launch: str = "torque_converter",
 @functools.lru_cache(maxsize=8)
 def cached_clamping_map(params: PassengerCar, launch: str,
                         settings: OptimalClampingSettings) -> ClampingMap:
-    """:func:`clamping_map` on the default grid, computed once per car, launch and margin."""
+    """:func:`clamping_map` on the default grid, computed once per car, launch and margin.
+
+    Parameters
+    ----------
+    params : PassengerCar
+        The car's parameter sets (e.g. :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    settings : OptimalClampingSettings
+        Margin of the map.
+    """
     return clamping_map(params, launch, settings)

@@ -7,9 +7,10 @@ Scope
 -----
 * Modules: every module of the packages ``cvt_casadi`` and ``controllers`` (subpackages
   included) whose dotted name has no component starting with ``_``.
-* Objects: the functions and classes a module defines itself (``obj.__module__`` is the
-  module); if the module has ``__all__``, only the names in it, else every name not starting
-  with ``_``.  Methods are not checked.
+* Objects: the functions (decorated ones included, e.g. ``functools.lru_cache``) and
+  classes a module defines itself (``obj.__module__`` is the module); if the module has
+  ``__all__``, only the names in it, else every name not starting with ``_``.  Methods are
+  not checked.
 * Parameters: every name in ``inspect.signature(obj)`` except ``self`` and ``cls``; for a
   class, the signature of its constructor.
 
@@ -112,7 +113,8 @@ def public_objects(module_name: str) -> list[tuple[str, object]]:
     for name, obj in vars(module).items():
         if (names is not None and name not in names) or name.startswith("_"):
             continue
-        if (inspect.isfunction(obj) or inspect.isclass(obj)) and (
+        function = inspect.isfunction(inspect.unwrap(obj)) if callable(obj) else False
+        if (function or inspect.isclass(obj)) and (  # unwrap: lru_cache, wraps decorators
                 getattr(obj, "__module__", None) == module_name):
             out.append((name, obj))
     return out

@@ -109,6 +109,11 @@ def full_load_shape(p: EngineParams) -> tuple[float, float, float]:
     Raises ``ValueError`` if no curve of the family meets the anchors with a single torque
     maximum at ``max_torque_speed`` and a single power maximum at ``rated_speed`` on
     ``[idle_speed, max_speed]``.
+
+    Parameters
+    ----------
+    p : EngineParams
+        Engine parameters (numeric).
     """
     owner = type(p).__name__
 

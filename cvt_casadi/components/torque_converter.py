@@ -238,6 +238,11 @@ def check_curves(params: TorqueConverterParams) -> None:
     ``1 / (TR SR) <= 1`` in overrun, on the whole curve), with a message naming the fields.
 
     Called when a model is built (the parameter set itself validates its own data only).
+
+    Parameters
+    ----------
+    params : TorqueConverterParams
+        Torque-converter parameters (numeric).
     """
     sr_drive = np.linspace(0.0, 1.0, 2001)
     eta = sr_drive * torque_ratio(sr_drive, params)

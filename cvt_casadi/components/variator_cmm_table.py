@@ -197,7 +197,13 @@ SMOOTH_DEGREES = (5, 5)
 def smooth_coefficients(degrees: tuple[int, int] = SMOOTH_DEGREES) -> tuple[np.ndarray,
                                                                              np.ndarray]:
     """Least-squares polynomial coefficients of ``ln kappa`` and ``ln k_c`` in
-    ``(ln i, tau)`` over the stored table, shape ``(degrees[0] + 1, degrees[1] + 1)`` each."""
+    ``(ln i, tau)`` over the stored table, shape ``(degrees[0] + 1, degrees[1] + 1)`` each.
+
+    Parameters
+    ----------
+    degrees : tuple of int
+        Polynomial degrees in ``ln(ratio)`` and in the torque ratio.
+    """
     table = load_table()
     s, t = np.meshgrid(np.log(table["ratio"]), table["torque_ratio"], indexing="ij")
     powers = [(a, b) for a in range(degrees[0] + 1) for b in range(degrees[1] + 1)]
