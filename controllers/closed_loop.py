@@ -608,7 +608,7 @@ def run_cycle_sampled(powertrain: Powertrain, cycle: cycle_data.DriveCycle | str
     grade : float or TimeSeries
         Road grade [rad] (an exogenous input, sampled at the sample times).
     output_step : float, optional
-        Spacing of the output grid [s] (default: the controller's sample time).
+        Keep every ``output_step / dt``-th sample [s] (a whole multiple of ``dt``); None: all.
     rtol : float
         Relative integrator tolerance [-].
     atol : float

@@ -279,7 +279,8 @@ def run_shock(name: str, powertrain: Powertrain, settings: BaselineSettings | No
         Length of the settling run at the operating state before the shock run [s],
         within [1, 30].
     size : float, optional
-        Shock size [SI] in the shock's ``size_unit`` (default: the spec's).
+        Size of the shock [SI], in its ``size_unit`` (:data:`SHOCK_SPECS`: meaning, unit,
+        default, range).
     rtol : float
         Relative integrator tolerance [-].
     atol : float

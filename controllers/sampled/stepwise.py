@@ -275,6 +275,10 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
         pass a plant made with other parameters.
     controller : SampledController
         Its ``dt`` is the sample time; ``reset()`` is called first.
+    reference : float, TimeSeries, callable or mapping of them
+        The references [SI] (a single one is named ``"reference"``): each sampled at
+        ``t_k + j dt``, ``j = 0 .. preview_samples - 1``; samples beyond ``t_end`` hold the
+        value at ``t_end``.
     t_end : float
         Run length [s] (rounded to whole samples), > dt.
     x0 : mapping, optional
@@ -298,8 +302,6 @@ def run_stepwise(plant: Model, controller: SampledController, reference: Any, t_
         sample.
     progress : callable, optional
         ``progress(t_reached, t_end)`` [s], at most every 0.2 s of wall time and at the end.
-    reference : float, TimeSeries, callable or mapping of them
-        The references [SI] (a single one is named ``"reference"``).
     rtol : float
         Relative integrator tolerance [-].
     atol : float
