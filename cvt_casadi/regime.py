@@ -85,6 +85,9 @@ def run_constant_force(params: TransientVariatorParams, case: TransientCase,
         Relative integrator tolerance [-].
     output_step : float
         Spacing of the output grid [s].
+    closure : {"belt", "tracked_element"}
+        Transient model (see
+        :func:`~cvt_casadi.components.variator_transient.transient_variator_model`).
 
     Returns
     -------
