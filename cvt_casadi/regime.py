@@ -335,6 +335,9 @@ def ratio_family(params: TransientVariatorParams, case: TransientCase, *,
         Relative integrator tolerance [-].
     executor : concurrent.futures.Executor or dask client, optional
         Where the runs go (:func:`cvt_casadi.sweep.sweep`; default local processes).
+    closure : {"belt", "tracked_element"}
+        Transient model (see
+        :func:`~cvt_casadi.components.variator_transient.transient_variator_model`).
     """
     if (secondary_forces is None) == (load_torques is None):
         raise ValueError("give exactly one of secondary_forces or load_torques")
