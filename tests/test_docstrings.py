@@ -89,6 +89,7 @@ NON_NUMERIC = frozenset({"seed", "verbose", "max_workers", "workers", "print_lev
 #: modules being rewritten by the lead in another branch (must not be edited here)
 REWRITTEN_ELSEWHERE = frozenset({"cvt_casadi.components.variator_transient",
                                  "cvt_casadi.components.variator_belt",
+                                 "cvt_casadi.components.transient_common",
                                  "cvt_casadi.parameters.transient"})
 
 _INT_ANNOTATION = re.compile(r"^(int|(tuple|list|Sequence)\[int(, ?(int|\.\.\.))*\])$")
