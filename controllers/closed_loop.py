@@ -134,6 +134,10 @@ class BaselineSettings:
         (``"optimal"``, ``"schedule"``).
     optimal_loop : OptimalClampingLoop
         The causal minimal-loss strategy's settings.
+    symbolic : tuple of str
+        Settings kept as symbolic parameters of the controller Model, named ``"<set>.<field>"``
+        with a set of :data:`SYMBOLIC_SETTINGS` (e.g. ``("clamping.safety_factor",)``); plant
+        parameters held symbolic by the Powertrain are followed by the controller's estimates.
     """
 
     ratio_law: str = "pi"

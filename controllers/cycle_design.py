@@ -110,7 +110,15 @@ def design_model(parameters: Sequence[str] = KPI_PARAMETERS, *,
 
 
 def cycle_grid(cycle: cycle_data.DriveCycle, step: float = 1.0) -> np.ndarray:
-    """Output grid of a cycle run [s]: ``step`` apart from its start (as ``run_cycle``)."""
+    """Output grid of a cycle run [s]: ``step`` apart from its start (as ``run_cycle``).
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The drive cycle.
+    step : float
+        Spacing of the grid [s].
+    """
     n = round(cycle.duration / step)
     return np.linspace(cycle.time[0], cycle.time[0] + n * step, n + 1)
 
@@ -175,6 +183,13 @@ def zero_to_hundred(analysis: SensitivityAnalysis, values: Mapping[str, float] |
     The crossing of ``vehicle_speed = 100 km/h`` (:func:`launch_cycle`), located by Newton's
     method on plain runs and differentiated at the crossing
     (:func:`cvt_casadi.sensitivity.crossing_sensitivities`).
+
+    Parameters
+    ----------
+    analysis : SensitivityAnalysis
+        The sensitivity analysis of the launch model (:func:`launch_cycle`).
+    values : mapping of str to float, optional
+        Design parameter values [SI] by name (default: the model's).
     """
     cycle = launch_cycle()
     out = crossing_sensitivities(analysis, np.arange(0.0, LAUNCH_DURATION + 1e-9, 0.5),
@@ -288,12 +303,14 @@ def optimise_design(cycle: cycle_data.DriveCycle | str = "wltc_class3b", *,
         Vehicle (default :func:`~cvt_casadi.presets.passenger_car`).
     launch : {"torque_converter", "dry_clutch"}
         Launch device.
-    rtol, atol : float
-        Integrator tolerances of simulations and sensitivities.
     max_iter : int
         Ipopt iterations at most.
     tol : float
-        Ipopt's convergence tolerance (on the scaled problem).
+        Ipopt's convergence tolerance [-] (on the scaled problem).
+    rtol : float
+        Relative integrator tolerance [-] [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
 
     Returns
     -------
@@ -356,7 +373,15 @@ def optimise_design(cycle: cycle_data.DriveCycle | str = "wltc_class3b", *,
 
 def numeric_design(values: Mapping[str, float], car: PassengerCar | None = None
                    ) -> tuple[PassengerCar, BaselineSettings]:
-    """The car and the baseline settings with ``values`` as plain numbers (no symbols)."""
+    """The car and the baseline settings with ``values`` as plain numbers (no symbols).
+
+    Parameters
+    ----------
+    values : mapping of str to float
+        Design parameter values [SI] by name (``"<set>.<field>"``).
+    car : PassengerCar, optional
+        The car (default :func:`cvt_casadi.presets.passenger_car`).
+    """
     car = car or passenger_car()
     settings = BaselineSettings()
     for name, value in values.items():
@@ -382,6 +407,21 @@ def check_by_simulation(values: Mapping[str, float],
     the library's KPI model and :func:`controllers.kpi.cycle_kpis`).
 
     The 0-100 time is interpolated on a 0.01 s output grid of the launch run.
+
+    Parameters
+    ----------
+    values : mapping of str to float
+        Design parameter values [SI] by name (``"<set>.<field>"``).
+    cycle : DriveCycle or str
+        Drive cycle, or the name of a stored one.
+    car : PassengerCar, optional
+        The car (default :func:`cvt_casadi.presets.passenger_car`).
+    launch : {"torque_converter", "dry_clutch"}
+        Launch device between engine and variator.
+    rtol : float
+        Relative integrator tolerance [-].
+    atol : float
+        Absolute integrator tolerance [-], on the states scaled by their nominal values.
     """
     import warnings
 
@@ -404,7 +444,15 @@ def check_by_simulation(values: Mapping[str, float],
 
 
 def main(cycle: str = "wltc_class3b", duration: float | None = None) -> dict[str, Any]:
-    """Run the design example and its check; return the JSON-ready report."""
+    """Run the design example and its check; return the JSON-ready report.
+
+    Parameters
+    ----------
+    cycle : str
+        Name of a stored drive cycle.
+    duration : float, optional
+        Length of the cycle run [s] (default: the whole cycle).
+    """
     trace = cycle_data.load(cycle)
     if duration is not None and duration < trace.duration:
         trace = trace.slice(float(trace.time[0]), float(trace.time[0]) + duration)

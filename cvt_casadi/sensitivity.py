@@ -67,15 +67,16 @@ class Sensitivities:
     time : float
         Final time [s].
     values : numpy.ndarray
-        ``(n_outputs,)`` values at the final time, in the signals' units.
+        ``(n_outputs [SI],)`` values at the final time, in the signals' units.
     jacobian : numpy.ndarray
-        ``(n_outputs, n_parameters)``: ``d values[i] / d parameters[j]`` [unit of output per
-        unit of parameter].
+        ``(n_outputs, n_parameters)``: ``d values[i] / d parameters[j]`` [SI] (unit of the output
+        per unit of the parameter).
     result : SimResult
         The plain simulation of the run (event times come from it).
     grid_time, grid_values, grid_jacobian : numpy.ndarray or None
-        With ``on_grid=True``: the output times ``(n_t,)``, the values ``(n_t, n_outputs)``
-        and the Jacobians ``(n_t, n_outputs, n_parameters)`` there.
+        With ``on_grid=True``: the output times ``(n_t,)`` [s], the values
+        ``(n_t, n_outputs)`` [SI] and the Jacobians ``(n_t, n_outputs, n_parameters)`` [SI]
+        there.
     stats : dict
         ``sensitivity_calls`` (augmented integrator calls), ``events`` (jumps applied),
         ``simulation_s`` and ``sensitivity_s`` (wall times [s]).
@@ -118,7 +119,7 @@ class SensitivityAnalysis:
     parameters : sequence of str
         Names of model parameters to differentiate with respect to.
     rtol, atol : float
-        Tolerances of the simulation and of the sensitivity pass (``atol`` on states scaled
+        Tolerances of the simulation and of the sensitivity pass [-] (``atol`` on states scaled
         by their nominals, as :func:`cvt_casadi.simulate`); the sensitivities are in the
         error test (``fsens_err_con``).
     max_num_steps : int
@@ -527,9 +528,9 @@ def final_sensitivities(model: Model, t: Any, inputs: Mapping[str, Any] | None =
     outputs : sequence of str
         States, algebraic variables or outputs to differentiate (e.g. integral states).
     x0, z0, params : mapping, optional
-        Initial states, algebraic guesses, parameter values.
+        Initial states [SI], algebraic guesses, parameter values.
     rtol, atol : float
-        Integrator tolerances (``atol`` on nominal-scaled states).
+        Integrator tolerances [-] (``atol`` on nominal-scaled states).
     on_grid : bool
         Also return values and Jacobians at every output time.
     max_num_steps : int
@@ -577,7 +578,7 @@ def crossing_sensitivities(analysis: SensitivityAnalysis, t: Any,
     signal : str
         A state, algebraic variable or output.
     level : float
-        Crossing level [unit of ``signal``].
+        Crossing level [SI] (in the unit of ``signal``).
     x0, params : mapping, optional
         Initial states and parameter values.
     tol : float
@@ -662,7 +663,7 @@ def with_integrands(model: Model, integrands: Mapping[str, tuple[Any, str]], *,
         ``model.symbol(name)`` (states, algebraic variables, inputs, parameters and output
         expressions); the unit is the new state's (the integrand's unit times s).
     nominal : float
-        Nominal value of the new states (integrator scaling) [their unit].
+        Nominal value of the new states (integrator scaling) [SI] (their unit).
     name : str, optional
         Name of the new model (default: ``model.name``).
 
