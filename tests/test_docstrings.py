@@ -87,10 +87,7 @@ UNIT_SYMBOLS = frozenset(
 NON_NUMERIC = frozenset({"seed", "verbose", "max_workers", "workers", "print_level",
                          "random_state", "index", "chunksize"})
 #: modules being rewritten by the lead in another branch (must not be edited here)
-REWRITTEN_ELSEWHERE = frozenset({"cvt_casadi.components.variator_transient",
-                                 "cvt_casadi.components.variator_belt",
-                                 "cvt_casadi.components.transient_common",
-                                 "cvt_casadi.parameters.transient"})
+REWRITTEN_ELSEWHERE: frozenset = frozenset()
 
 _INT_ANNOTATION = re.compile(r"^(int|(tuple|list|Sequence)\[int(, ?(int|\.\.\.))*\])$")
 _SECTION_TITLES = ("Parameters", "Other Parameters", "Attributes")

@@ -17,7 +17,17 @@ _RENAMED_MODES = {"driven_force": "secondary_force", "driver_speed": "primary_sp
 
 
 def check_inputs(params: TransientVariatorParams, case: TransientCase, mode: str) -> None:
-    """Raise ValueError for an unknown mode, a self-locking wedge or radii out of range."""
+    """Raise ValueError for an unknown mode, a self-locking wedge or radii out of range.
+
+    Parameters
+    ----------
+    params : TransientVariatorParams
+        Variator data (wedge margin, radius limits, centre distance).
+    case : TransientCase
+        Initial radii.
+    mode : str
+        One of :data:`MODES`.
+    """
     if mode not in MODES:
         hint = (f" (renamed to {_RENAMED_MODES[mode]!r})" if mode in _RENAMED_MODES else "")
         raise ValueError(f"mode = {mode!r} is not allowed{hint}: must be one of {list(MODES)}")

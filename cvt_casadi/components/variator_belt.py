@@ -32,14 +32,20 @@ Distributed wrap (seed 003 eqs. 2.25-2.30)
     V^2) Q / (2 (Q sin(b) - mu cos(psi)))`` (eq. 2.27, radial balance) and the axial force is
     its integral with ``cos(b) + mu tan(b) cos(psi) / Q``.  The pull grows along the wrap by
     the exact exponential of the trapezoidal ``k`` per interval (second order in the grid).
-    The wedge centre ``theta_c`` of each pulley is an algebraic variable: the direction of the
-    pressure resultant (eq. 2.28).
+    The wedge centre ``theta_c`` of each pulley is a state that follows the direction of the
+    pressure resultant (eq. 2.28) within ``wedge_lag_angle`` of pulley rotation (an
+    assumption: with the thesis' friction the fixed point has several roots, and the lag picks
+    a stable one).  A front of the deformation sliding is smoothed over
+    ``sliding_front_width`` of wrap (a grid-independent regularisation).
 
 Shift speed from physics (seed 003, creep mode)
-    There is no radial inertia, sheave mass or damper: the primary's shift speed ``w`` is the
-    algebraic variable for which the primary wrap needs exactly the primary's axial force.
-    It is the CMM creep law in transient form: with deformable pulleys the sliding angle
-    varies over the wrap and the shift speed follows from the force balance (seed 003
+    There is no damper and no belt radial inertia: the primary's radial speed is a state
+    driven by the axial balance of the primary sheave with its mass, ``M_s 2 tan(b)
+    R1_ddot = Fz1 - S1``, with ``S1`` the axial force the primary wrap needs at its sliding
+    field.  The sheave mass only sets a microsecond time scale; the shift speed is that at
+    which the primary wrap needs the primary's force, the CMM creep law in transient form:
+    with deformable pulleys the sliding angle varies over the wrap and the shift speed follows
+    from the force balance (seed 003
     ch. 2-3; Carbone et al., Mech. Mach. Theory 42 (2007) 409-428).  The constant belt length
     gives ``alpha_p R_p_dot + alpha_s R_s_dot = 0``.  The deformation sliding dissipates; the
     work comes from the pulleys as a drag torque (the tangential component of the normal force
@@ -95,6 +101,13 @@ def surface_speed(speed: Any, radius: Any) -> Any:
     The slip, the shift speed and the regularisation are per surface speed; the floor keeps
     them finite when a pulley stops (beyond the stall guard), and changes nothing measurable
     above it (relative ``(floor / w R)^2 / 2``, 3e-5 at 7 m/s).
+
+    Parameters
+    ----------
+    speed : float or casadi expression
+        Pulley speed [rad/s].
+    radius : float or casadi expression
+        Belt pitch radius [m].
     """
     return smooth_abs(speed * radius, SURFACE_FLOOR)
 
@@ -168,6 +181,11 @@ def wedge_centre(w: dict[str, Any]) -> Any:
 
     The pressure shape is that of the homogeneous pull (``growth``): ``theta_c`` does not
     depend on the pull's level.
+
+    Parameters
+    ----------
+    w : dict
+        A wrap of :func:`pulley_wrap`.
     """
     shape = w["pressure"] * w["growth"]
     middle = 0.5 * w["step"] * (w["theta"].shape[0] - 1)  # half the wrap: no branch cut on it
@@ -518,6 +536,21 @@ def initial_conditions(params: TransientVariatorParams, case: TransientCase,
     ``main.m``), unless ``primary_force`` [N] gives it; Modes A and B hold it, Mode
     ``"forces"`` uses it as the default command.
 
+    Parameters
+    ----------
+    params : TransientVariatorParams
+        Variator data.
+    case : TransientCase
+        Initial conditions and loading.
+    mode : {"secondary_force", "primary_speed", "forces"}
+        Which quantities are prescribed.
+    settled : bool
+        Start on the slow manifold (see above).
+    primary_force : float, optional
+        Held primary axial force [N] (default: what the wrap needs in the case's state).
+    iterations : int
+        Fixed-point iterations of eq. 2.28 for the wedge centres.
+
     Returns
     -------
     dict
@@ -683,7 +716,7 @@ def wrap_profiles(params: TransientVariatorParams, mode: str, state: dict[str, f
     mode : str
         The model's mode.
     state : dict
-        States and algebraic variables by name (e.g. one row of a result).
+        States by name (e.g. one row of a result) [SI].
     inputs : dict
         ``input_torque``/``primary_speed``, ``load_torque`` [N m, rad/s] and the applied axial
         forces ``primary_force``, ``secondary_force`` [N].

@@ -76,7 +76,27 @@ _INITIAL_ELEMENT_ANGLE = 1e-3  # rad, as the thesis' theta(1) = 1e-3
 
 @dataclass
 class PulleyState:
-    """Kinematic and contact quantities of one pulley (all floats or all CasADi)."""
+    """Kinematic and contact quantities of one pulley (all floats or all CasADi).
+
+    Attributes
+    ----------
+    belt_speed : float or casadi expression
+        Belt speed ``r v w`` [m/s].
+    sliding_speed_tangential : float or casadi expression
+        Tangential sliding speed ``r w (v - 1)`` [m/s].
+    cos_psi, sin_psi : float or casadi expression
+        Regularised direction cosines of the sliding velocity [-].
+    psi : float or casadi expression
+        Sliding angle [rad].
+    phi : float or casadi expression
+        Slope angle ``atan(r_dot / (r v w))`` [rad].
+    beta_s : float or casadi expression
+        Sheave angle in the sliding plane [rad].
+    lambda_1, lambda_2 : float or casadi expression
+        Coefficients of the tangential and radial balances [-].
+    axial_factor : float or casadi expression
+        ``cos(beta) + mu_b sin(beta_s)`` of eq. 12 [-].
+    """
 
     belt_speed: Any
     sliding_speed_tangential: Any
@@ -100,6 +120,19 @@ def pulley_state(radius: Any, radial_speed: Any, slip_parameter: Any, speed: Any
     ``lambda_2 = sin(beta) cos(phi) - mu_b cos(beta_s) cos(phi + psi)``; the axial factor
     ``cos(beta) + mu_b sin(beta_s)`` of eq. 12.  REPAIR 5: the direction cosines of the
     sliding velocity are regularised with ``sliding_speed_width``.
+
+    Parameters
+    ----------
+    radius : float or casadi expression
+        Belt pitch radius ``r`` [m].
+    radial_speed : float or casadi expression
+        ``r_dot`` [m/s].
+    slip_parameter : float or casadi expression
+        ``v``, belt angular speed / pulley speed [-].
+    speed : float or casadi expression
+        Pulley speed ``w`` [rad/s].
+    params : TransientVariatorParams
+        Friction pair, groove and regularisation.
     """
     m = backend(radius, radial_speed, slip_parameter, speed)
     beta, mu = params.sheave_half_angle, params.pulley_friction_coefficient
@@ -125,6 +158,19 @@ def radial_residual(tension: Any, compression: Any, normal_force: Any, state: Pu
 
     ``f = T - Q - 2 dN lambda_2 - (rho_b + rho_e)((r v w)^2 + r_dot^2)`` (seed 000 ``r2dot.m``
     and the ``dN1`` line of ``transt.m``).  The belt accelerates radially by ``-f / (m r)``.
+
+    Parameters
+    ----------
+    tension, compression : float or casadi expression
+        Band tension ``T`` and element compression ``Q`` [N].
+    normal_force : float or casadi expression
+        Normal force per radian ``dN`` [N].
+    state : PulleyState
+        The pulley's sliding geometry.
+    radial_speed : float or casadi expression
+        ``r_dot`` [m/s].
+    params : TransientVariatorParams
+        Masses per length.
     """
     m_belt = params.band_mass_per_length + params.element_mass_per_length
     return (tension - compression - 2.0 * normal_force * state.lambda_2
@@ -136,6 +182,19 @@ def friction_torque(radius: Any, wrap: Any, normal_force: Any, state: PulleyStat
     """Belt friction torque on a pulley ``2 mu_b r alpha cos(beta_s) sin(psi) dN`` [N m].
 
     Seed 000 eq. 13 (``w1dot``/``w2dot`` lines of ``transt.m``), uniform pressure on the wrap.
+
+    Parameters
+    ----------
+    radius : float or casadi expression
+        Belt pitch radius [m].
+    wrap : float or casadi expression
+        Wrap angle [rad].
+    normal_force : float or casadi expression
+        Normal force per radian ``dN`` [N].
+    state : PulleyState
+        The pulley's sliding geometry.
+    params : TransientVariatorParams
+        Friction pair.
     """
     m = backend(radius, normal_force)
     return (2.0 * params.pulley_friction_coefficient * radius * wrap * m.cos(state.beta_s)
@@ -144,7 +203,21 @@ def friction_torque(radius: Any, wrap: Any, normal_force: Any, state: PulleyStat
 
 def band_element_force(compression: Any, normal_force: Any, state: PulleyState,
                        radial_speed: Any, params: TransientVariatorParams) -> Any:
-    """Normal force per radian between band pack and elements ``dF`` [N] (``transt.m``)."""
+    """Normal force per radian between band pack and elements ``dF`` [N] (``transt.m``).
+
+    Parameters
+    ----------
+    compression : float or casadi expression
+        Element compression ``Q`` [N].
+    normal_force : float or casadi expression
+        Normal force per radian ``dN`` [N].
+    state : PulleyState
+        The pulley's sliding geometry.
+    radial_speed : float or casadi expression
+        ``r_dot`` [m/s].
+    params : TransientVariatorParams
+        Element mass per length.
+    """
     return (params.element_mass_per_length * (state.belt_speed**2 + radial_speed**2)
             + 2.0 * normal_force * state.lambda_2 + compression)
 
@@ -155,6 +228,15 @@ def band_sliding_directions(belt_speed_1: Any, belt_speed_2: Any, r1: Any, r2: A
 
     REPAIR 4: the saddle speed on pulley ``j`` is ``V_j (1 + delta / r_j)``; the band runs at
     the mean saddle speed; ``tanh((V_band - saddle_j) / band_sliding_width)``.
+
+    Parameters
+    ----------
+    belt_speed_1, belt_speed_2 : float or casadi expression
+        Belt speeds on the two pulleys [m/s].
+    r1, r2 : float or casadi expression
+        Belt pitch radii [m].
+    params : TransientVariatorParams
+        Band offset and sliding width.
     """
     m = backend(belt_speed_1, r1)
     delta, width = params.band_offset, params.band_sliding_width
@@ -170,6 +252,19 @@ def wrap_gradients(normal_force: Any, state: PulleyState, band_force: Any, direc
 
     ``dT/dtheta = mu_a |dF| d``, ``dQ/dtheta = -2 dN lambda_1 - mu_a |dF| d`` with ``d`` the
     band sliding direction (REPAIR 4).
+
+    Parameters
+    ----------
+    normal_force : float or casadi expression
+        Normal force per radian ``dN`` [N].
+    state : PulleyState
+        The pulley's sliding geometry.
+    band_force : float or casadi expression
+        Band-element normal force per radian ``dF`` [N].
+    direction : float or casadi expression
+        Band sliding direction in ``[-1, 1]`` [-].
+    params : TransientVariatorParams
+        Band friction coefficient.
     """
     friction = params.band_friction_coefficient * smooth_abs(band_force, 1.0) * direction
     return friction, -2.0 * normal_force * state.lambda_1 - friction
@@ -192,6 +287,20 @@ def initial_state(params: TransientVariatorParams, case: TransientCase,
     ``dN2 = Fz2 / (alpha2 (cos(beta) + mu_b sin(beta_s2)))``; ``T1 = tension_ratio T2``,
     ``Q1 = compression_ratio Q2``; in the force-input mode the primary force is the one that
     holds the primary's radial balance.
+
+    Parameters
+    ----------
+    params : TransientVariatorParams
+        Variator data.
+    case : TransientCase
+        Initial conditions and loading.
+    mode : {"secondary_force", "primary_speed", "forces"}
+        Which quantities are prescribed.
+
+    Returns
+    -------
+    dict
+        Start value of every state by name (SI units).
     """
     r1, r2 = case.primary_radius, case.secondary_radius
     alpha1, alpha2 = geometry.wrap_angles(r1, r2, params.center_distance)

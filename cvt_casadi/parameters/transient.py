@@ -74,8 +74,9 @@ class TransientVariatorParams(Parameters):
                     "~100 rpm, where the slip u = (V - w R) / (w R) loses its meaning)")
     wrap_nodes: int = quantity("-", low=2, high=2000, default=16,
                                description="belt closure: intervals of each wrap's grid")
-    slip_parameter_band: tuple[float, float] = (0.05, 5.0)
-    """Guard: a slip parameter outside this band means gross slip (transmission lost)."""
+    slip_parameter_band: tuple[float, float] = dataclasses.field(
+        default=(0.05, 5.0), metadata={"description": "tracked-element guard: a slip "
+                                       "parameter outside this band [-] is gross slip"})
 
     def _check_relations(self) -> None:
         if int(self.wrap_nodes) != self.wrap_nodes:
