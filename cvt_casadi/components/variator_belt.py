@@ -86,7 +86,7 @@ from .._math import smooth_abs
 from ..model import Model
 from ..parameters import TransientCase, TransientVariatorParams
 from .transient_common import check_inputs
-from .variator_cmm import sattler_factor, sliding_field, sliding_plane_factor, wrap_laws
+from .variator_cmm import sattler_factor, sliding_field, wrap_laws
 
 SIDES = ("primary", "secondary")
 SHIFT_SPEED_THRESHOLD = 0.05  # m/s: |R_s dot| above this counts as "shift" in the phase output
@@ -163,15 +163,15 @@ def pulley_wrap(radius: Any, speed: Any, belt_speed: Any, shift: Any, theta_c: A
             + (params.sliding_front_width * d) ** 2)
     norm = cs.sqrt(v_r**2 + v_t**2 + eps2)
     cos_psi, sin_psi = v_r / norm, v_t / norm
-    rate, pressure, axial = wrap_laws(cos_psi, sin_psi, mu, beta)
-    q = sliding_plane_factor(cos_psi, beta)
+    laws = wrap_laws(cos_psi, sin_psi, mu, beta)
     # exact growth of F - sigma V^2 per interval for the trapezoidal rate (second order)
-    log_gain = step * 0.5 * (rate[:-1] + rate[1:])
+    log_gain = step * 0.5 * (laws.rate[:-1] + laws.rate[1:])
     growth = cs.exp(cs.vertcat(0.0, cs.cumsum(log_gain)))
     gain = cs.exp(log_gain)
     inertia = growth * cs.vertcat(0.0, cs.cumsum(step * 0.5 * (1.0 + gain) / growth[1:]))
-    return {"theta": theta, "cos": cos_psi, "sin": sin_psi, "q": q, "rate": rate,
-            "pressure": pressure, "axial": axial, "wedge": q * math.sin(beta) - mu * cos_psi,
+    return {"theta": theta, "cos": cos_psi, "sin": sin_psi, "q": laws.sliding_plane,
+            "rate": laws.rate, "pressure": laws.pressure, "axial": laws.axial,
+            "wedge": laws.wedge,
             "growth": growth, "inertia": inertia, "v_r": v_r, "v_t": v_t,
             "v_r_def": v_r_def, "v_t_def": v_t_def, "step": step, "slip": slip}
 

@@ -82,7 +82,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import optimize
@@ -127,8 +127,32 @@ def sattler_factor(sheave_half_angle: float) -> float:
     return (1.0 + math.cos(sheave_half_angle) ** 2) / math.sin(2.0 * sheave_half_angle)
 
 
+class WrapLaws(NamedTuple):
+    """Local laws at a sliding direction (see :func:`wrap_laws`).
+
+    Attributes
+    ----------
+    rate : float, array or casadi expression
+        ``d ln(kappa) / d theta`` (eq. 2.26) [-].
+    pressure : float, array or casadi expression
+        ``p~ / kappa`` (eq. 2.27) [-].
+    axial : float, array or casadi expression
+        Axial force per unit side pressure [-].
+    sliding_plane : float, array or casadi expression
+        ``Q = 1 / cos(beta_s)`` [-].
+    wedge : float, array or casadi expression
+        ``Q sin(b0) - mu cos(psi)`` (self-locking at 0) [-].
+    """
+
+    rate: Any
+    pressure: Any
+    axial: Any
+    sliding_plane: Any
+    wedge: Any
+
+
 def wrap_laws(cos_psi: Any, sin_psi: Any, friction_coefficient: Any,
-              sheave_half_angle: float) -> tuple[Any, Any, Any]:
+              sheave_half_angle: float) -> WrapLaws:
     """The local laws of eqs. 2.26-2.27 and the axial factor, from the sliding direction.
 
     ``cos_psi``, ``sin_psi`` are the direction cosines of the sliding velocity (radial,
@@ -137,7 +161,9 @@ def wrap_laws(cos_psi: Any, sin_psi: Any, friction_coefficient: Any,
     ``d ln(kappa) / d theta = mu sin(psi) / (Q sin(b0) - mu cos(psi))`` (2.26),
     ``p~ / kappa = Q / (2 (Q sin(b0) - mu cos(psi)))`` (2.27) and the axial force per unit
     side pressure ``cos(b0) + mu tan(b0) cos(psi) / Q``, with ``Q = sqrt(1 + tan^2(b0)
-    cos^2(psi)) = 1 / cos(beta_s)``.  Floats, NumPy arrays or CasADi symbols.
+    cos^2(psi)) = 1 / cos(beta_s)``; also ``Q`` (``sliding_plane``) and the wedge term
+    ``Q sin(b0) - mu cos(psi)`` (``wedge``, self-locking where it reaches 0), so that callers
+    do not build them twice.  Floats, NumPy arrays or CasADi symbols.
 
     Parameters
     ----------
@@ -151,8 +177,8 @@ def wrap_laws(cos_psi: Any, sin_psi: Any, friction_coefficient: Any,
     mu, beta = friction_coefficient, sheave_half_angle
     q = sliding_plane_factor(cos_psi, beta)
     wedge = q * math.sin(beta) - mu * cos_psi
-    return (mu * sin_psi / wedge, q / (2.0 * wedge),
-            math.cos(beta) + mu * math.tan(beta) * cos_psi / q)
+    return WrapLaws(mu * sin_psi / wedge, q / (2.0 * wedge),
+                    math.cos(beta) + mu * math.tan(beta) * cos_psi / q, q, wedge)
 
 
 def sliding_plane_factor(cos_psi: Any, sheave_half_angle: float) -> Any:
@@ -172,7 +198,7 @@ def sliding_plane_factor(cos_psi: Any, sheave_half_angle: float) -> Any:
     return m.sqrt(1.0 + (math.tan(sheave_half_angle) * cos_psi) ** 2)
 
 
-def _laws(psi: Any, params: CMMParams) -> tuple[Any, Any, Any]:
+def _laws(psi: Any, params: CMMParams) -> WrapLaws:
     return wrap_laws(np.cos(psi), np.sin(psi), params.friction_coefficient,
                      params.sheave_half_angle)
 
@@ -187,7 +213,7 @@ def friction_rate(psi: Any, params: CMMParams) -> Any:
     params : CMMParams
         Friction, groove, pulley deformation, band-segment option and wrap grid.
     """
-    return _laws(psi, params)[0]
+    return _laws(psi, params).rate
 
 
 def pressure_factor(psi: Any, params: CMMParams) -> Any:
@@ -200,7 +226,7 @@ def pressure_factor(psi: Any, params: CMMParams) -> Any:
     params : CMMParams
         Friction, groove, pulley deformation, band-segment option and wrap grid.
     """
-    return _laws(psi, params)[1]
+    return _laws(psi, params).pressure
 
 
 def axial_factor(psi: Any, params: CMMParams) -> Any:
@@ -213,7 +239,7 @@ def axial_factor(psi: Any, params: CMMParams) -> Any:
     params : CMMParams
         Friction, groove, pulley deformation, band-segment option and wrap grid.
     """
-    return _laws(psi, params)[2]
+    return _laws(psi, params).axial
 
 
 def separated_sliding_angle(driving: bool, params: CMMParams) -> float:
